@@ -58,12 +58,16 @@ class GrainBed:
         Periodic box (m).
     d50 : float
         Median diameter by mass (m).
+    contacts : (n, 2) int array
+        The grains a ROLL1 (first column) or ROLL2 (both) grain rolls on, ``-1`` padded.
+    velocities : (n, 3) float array
+        Grain velocities (m/s); zero for FIXED and REST grains.
     metadata : dict
         How the bed was made (seed, distribution, deposition counts).
     """
 
     def __init__(self, positions, diameters, fixed, supports, length, width, d50, state=None,
-                 metadata=None):
+                 contacts=None, velocities=None, metadata=None):
         self.positions = positions
         self.diameters = diameters
         self.fixed = fixed
@@ -72,8 +76,12 @@ class GrainBed:
         self.width = width
         self.d50 = d50
         if state is None:
-            state = classify_states(positions, 0.5 * diameters, supports, fixed, length, width, _GRAVITY)
+            state, contacts = classify_states(positions, 0.5 * diameters, supports, fixed, length, width,
+                                              _GRAVITY)
         self.state = state
+        n = diameters.shape[0]
+        self.contacts = np.full((n, 2), -1, dtype=np.int64) if contacts is None else contacts
+        self.velocities = np.zeros((n, 3)) if velocities is None else velocities
         self.metadata = dict(metadata or {})
 
     # ------------------------------------------------------------ builders
@@ -224,7 +232,8 @@ class GrainBed:
         """An independent copy of the bed."""
         return GrainBed(self.positions.copy(), self.diameters.copy(), self.fixed.copy(),
                         self.supports.copy(), self.length, self.width, self.d50,
-                        state=self.state.copy(), metadata=self.metadata)
+                        state=self.state.copy(), contacts=self.contacts.copy(),
+                        velocities=self.velocities.copy(), metadata=self.metadata)
 
     def solid_fraction(self, z_low, z_high):
         """Volume fraction of grains between the planes ``z_low`` and ``z_high``.

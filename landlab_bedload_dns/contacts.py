@@ -408,11 +408,13 @@ def classify_states(positions, radii, supports, fixed, length, width, gravity):
     Fixed grains are FIXED; a grain whose supports hold it is REST; otherwise
     the motion it starts (ROLL2, ROLL1 or FREE, see :func:`quasi_static_motion`).
     A jammed grain, held by its supports in no way the REST test can express,
-    is REST.
+    is REST.  Returns ``(states, rolling)``: ``rolling[i]`` holds the supports
+    a ROLL1 or ROLL2 grain rolls on (``-1`` padded).
     """
     n = positions.shape[0]
     m = supports.shape[1]
     states = np.empty(n, dtype=np.int8)
+    rolling = np.full((n, 2), -1, dtype=np.int64)
     centres = np.empty((m, 3))
     rsum = np.empty(m)
     normals = np.empty((m, 3))
@@ -425,7 +427,11 @@ def classify_states(positions, radii, supports, fixed, length, width, gravity):
         p = (positions[i, 0], positions[i, 1], positions[i, 2])
         state, a, b = quasi_static_motion(p, centres, rsum, k, gravity, forces)
         states[i] = REST if state < 0 else state
-    return states
+        if a >= 0:
+            rolling[i, 0] = supports[i, a]
+        if b >= 0:
+            rolling[i, 1] = supports[i, b]
+    return states, rolling
 
 
 @njit(cache=True)

@@ -1,0 +1,1041 @@
+"""The time-step kernel and grain state machine (numba; PHYSICS.md §4-§5).
+
+One step reads as a pipeline of stages, each a function of its own:
+
+1. :func:`retest_resting` — REST grains whose forcing or supports changed are
+   re-tested; those that fail start moving (ROLL2, ROLL1 or FREE).
+2. :func:`substep_count` — the step is split into sub-steps so that no grain
+   moves more than ``c D_min`` in one.
+3. :func:`advance_grain` for every moving grain, sub-step by sub-step:
+   integrate its state (:func:`integrate`), locate the first event on the
+   way (impact, contact loss, floor) by bisection on the step fraction,
+   resolve it (:func:`resolve_impact`, :func:`choose_moving_motion`) and go on
+   with the rest of the sub-step.
+4. Wrap into the periodic box and keep the cell list current (:func:`move_to`).
+5. Bookkeeping: flux, diagnostics, event log.
+
+Grains at REST or FIXED cost nothing unless flagged; buried grains are never
+touched.  Every moving grain is integrated with the midpoint rule (second
+order) in its own coordinates: Cartesian for FREE, on the support sphere with
+parallel transport of the velocity for ROLL1, and in the angle about the
+support axis for ROLL2 (the rotation of eqs 41-43), so constraints hold to
+round-off.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .cells import cell_insert, cell_query, cell_remove
+from .contacts import (
+    add_scaled,
+    cross,
+    dot,
+    groove_frame,
+    groove_normal_forces,
+    groove_rotate,
+    min_image,
+    norm,
+    quasi_static_motion,
+    scale,
+    sphere_project,
+    sub,
+    tangential_part,
+    unit,
+)
+from .forces import sphere_drag
+from .options import (
+    P_CD,
+    P_CM,
+    P_DRAG_LAW,
+    P_DRAG_ON,
+    P_E_CONST,
+    P_E_DRY,
+    P_GX,
+    P_GY,
+    P_GZ,
+    P_MAX_SUBSTEPS,
+    P_MODE,
+    P_NU,
+    P_REST_MODEL,
+    P_RHO,
+    P_RHO_S,
+    P_ST_C,
+    P_SUBSTEP,
+    P_UX,
+)
+from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
+
+# per-grain constants: columns of ``gconst``
+G_R, G_VOL, G_MASS, G_MADD, G_INERT = range(5)
+N_GCONST = 5
+
+# diagnostic counters: entries of ``counts``
+(C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
+ C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED) = range(11)
+N_COUNTS = 11
+#: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
+N_COUNTS_ALL = N_COUNTS + 25
+COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
+               "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
+               "stalled_substeps", "events_not_logged")
+
+# float diagnostics
+F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
+N_FDIAG = 5
+
+# event log columns
+E_TIME, E_GRAIN, E_FROM, E_TO, E_X, E_Y, E_Z, E_PARTNER = range(8)
+N_ECOLS = 8
+
+# return codes of run_steps
+OK = 0
+LOST = 1
+TOO_MANY_SUBSTEPS = 2
+
+_IMPACT = 1
+_FLOOR = 2
+_LOSS = 3
+_BISECT_ITERS = 48
+_MAX_EVENTS = 16
+_OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
+_TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
+
+
+# ------------------------------------------------------------------ forces
+@njit(cache=True)
+def force_on(i, x, v, gconst, par):
+    """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight and drag."""
+    vol = gconst[i, G_VOL]
+    w = (par[P_RHO_S] - par[P_RHO]) * vol
+    fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
+    if par[P_DRAG_ON] > 0.0:
+        dx, dy, dz = sphere_drag(par[P_UX] - v[0], -v[1], -v[2], gconst[i, G_R], par[P_RHO], par[P_NU],
+                                 int(par[P_DRAG_LAW]), par[P_CD])
+        fx += dx
+        fy += dy
+        fz += dz
+    return (fx, fy, fz)
+
+
+@njit(cache=True)
+def translational_mass(i, gconst):
+    return gconst[i, G_MASS] + gconst[i, G_MADD]
+
+
+@njit(cache=True)
+def roll1_mass(i, gconst, par):
+    """Tangential inertia on one support: ``m + m_a + I/r**2`` (roll) or ``m + m_a``."""
+    m = gconst[i, G_MASS] + gconst[i, G_MADD]
+    return m + gconst[i, G_INERT] if par[P_MODE] == 0 else m
+
+
+@njit(cache=True)
+def roll2_mass(i, cos_half_gamma, gconst, par):
+    """Inertia in a groove: ``m + m_a + I/(r cos(gamma/2))**2`` (roll) or ``m + m_a``."""
+    m = gconst[i, G_MASS] + gconst[i, G_MADD]
+    if par[P_MODE] != 0:
+        return m
+    return m + gconst[i, G_INERT] / (cos_half_gamma * cos_half_gamma)
+
+
+# ------------------------------------------------------------------ geometry helpers
+@njit(cache=True)
+def image_near(j, p, pos, length, width):
+    """Centre of grain ``j`` at its periodic image nearest to ``p``."""
+    return (p[0] + min_image(pos[j, 0] - p[0], length), p[1] + min_image(pos[j, 1] - p[1], width), pos[j, 2])
+
+
+@njit(cache=True)
+def transport(vec, n0, n1):
+    """Rotate ``vec`` by the smallest rotation that takes unit ``n0`` to ``n1``."""
+    k = cross(n0, n1)
+    s = norm(k)
+    if s < 1e-15:
+        return vec
+    c = dot(n0, n1)
+    kh = scale(1.0 / s, k)
+    kv = cross(kh, vec)
+    kd = dot(kh, vec) * (1.0 - c)
+    return (vec[0] * c + kv[0] * s + kh[0] * kd, vec[1] * c + kv[1] * s + kh[1] * kd,
+            vec[2] * c + kv[2] * s + kh[2] * kd)
+
+
+@njit(cache=True)
+def groove_cos_half_gamma(x, c1, c2):
+    """cos(gamma/2), gamma the angle between the two contact normals at ``x``."""
+    n1 = unit(sub(x, c1))
+    n2 = unit(sub(x, c2))
+    return math.sqrt(max(0.5 * (1.0 + dot(n1, n2)), 1e-30))
+
+
+# ------------------------------------------------------------------ integrators
+@njit(cache=True)
+def integrate_free(i, x, v, h, gconst, par):
+    """Midpoint step of ``(m + m_a) dv/dt = F``."""
+    inv_m = 1.0 / translational_mass(i, gconst)
+    f0 = force_on(i, x, v, gconst, par)
+    xh = add_scaled(x, 0.5 * h, v)
+    vh = add_scaled(v, 0.5 * h * inv_m, f0)
+    fh = force_on(i, xh, vh, gconst, par)
+    return add_scaled(x, h, vh), add_scaled(v, h * inv_m, fh)
+
+
+@njit(cache=True)
+def _roll1_acc(i, x, v, c, gconst, par, m_t):
+    n = unit(sub(x, c))
+    return scale(1.0 / m_t, tangential_part(force_on(i, x, v, gconst, par), n)), n
+
+
+@njit(cache=True)
+def integrate_roll1(i, x, v, c, big_r, h, gconst, par):
+    """Midpoint step on the sphere of radius ``big_r`` about support centre ``c``.
+
+    Positions are projected onto the sphere, velocities carried along it by
+    parallel transport (so their magnitude is not lost to projection).
+    """
+    m_t = roll1_mass(i, gconst, par)
+    a0, n0 = _roll1_acc(i, x, v, c, gconst, par, m_t)
+    nh = unit(sub(add_scaled(x, 0.5 * h, v), c))
+    xh = add_scaled(c, big_r, nh)
+    vh = transport(add_scaled(v, 0.5 * h, a0), n0, nh)
+    ah, _ = _roll1_acc(i, xh, vh, c, gconst, par, m_t)
+    n1 = unit(sub(add_scaled(x, h, vh), c))
+    x1 = add_scaled(c, big_r, n1)
+    v1 = transport(add_scaled(transport(v, n0, nh), h, ah), nh, n1)
+    return x1, tangential_part(v1, n1)
+
+
+@njit(cache=True)
+def _roll2_alpha(i, x0, xo, a_hat, xi, c1, c2, theta, omega, m_g, gconst, par):
+    x = groove_rotate(x0, xo, c1, c2, theta)
+    t_hat = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
+    v = scale(omega * xi, t_hat)
+    f = force_on(i, x, v, gconst, par)
+    return dot(f, t_hat) / (m_g * xi)
+
+
+@njit(cache=True)
+def integrate_roll2(i, x, v, c1, c2, r1, r2, h, gconst, par):
+    """Midpoint step in the angle theta about the axis through both supports.
+
+    ``M_g xi theta'' = F_theta`` (eq 44); the new centre is the rotation of
+    eqs 41-43, so both contact distances hold to round-off.
+    """
+    xo, a_hat, xi, _ = groove_frame(c1, c2, r1, r2)
+    t0 = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
+    omega = dot(v, t0) / xi
+    m_g = roll2_mass(i, groove_cos_half_gamma(x, c1, c2), gconst, par)
+    al0 = _roll2_alpha(i, x, xo, a_hat, xi, c1, c2, 0.0, omega, m_g, gconst, par)
+    th_h = 0.5 * h * omega
+    om_h = omega + 0.5 * h * al0
+    al_h = _roll2_alpha(i, x, xo, a_hat, xi, c1, c2, th_h, om_h, m_g, gconst, par)
+    theta = h * om_h
+    omega1 = omega + h * al_h
+    x1 = groove_rotate(x, xo, c1, c2, theta)
+    t1 = cross(a_hat, scale(1.0 / xi, sub(x1, xo)))
+    return x1, scale(omega1 * xi, t1)
+
+
+@njit(cache=True)
+def integrate(i, st, x, v, ca, cb, h, pos, gconst, par, length, width):
+    """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``."""
+    r = gconst[i, G_R]
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        return integrate_roll1(i, x, v, c, r + gconst[ca, G_R], h, gconst, par)
+    if st == ROLL2:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        return integrate_roll2(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], h, gconst, par)
+    return integrate_free(i, x, v, h, gconst, par)
+
+
+# ------------------------------------------------------------------ normal forces
+@njit(cache=True)
+def roll1_normal_force(i, x, v, c, big_r, gconst, par):
+    """``N = -F.n - (m + m_a) |v|**2 / R`` of a grain rolling on one support."""
+    n = unit(sub(x, c))
+    f = force_on(i, x, v, gconst, par)
+    return -dot(f, n) - translational_mass(i, gconst) * dot(v, v) / big_r
+
+
+@njit(cache=True)
+def roll2_normal_forces(i, x, v, c1, c2, r1, r2, gconst, par):
+    """Both support forces of a grain in a groove, centripetal term included."""
+    xo, a_hat, xi, _ = groove_frame(c1, c2, r1, r2)
+    rho = scale(1.0 / xi, sub(x, xo))
+    f = force_on(i, x, v, gconst, par)
+    f_eff = add_scaled(f, translational_mass(i, gconst) * dot(v, v) / xi, rho)
+    n1, n2, _, _ = groove_normal_forces(x, c1, c2, r1, r2, f_eff)
+    return n1, n2
+
+
+# ------------------------------------------------------------------ events
+@njit(cache=True)
+def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width):
+    """First kind of event at trial state ``(x, v)``.
+
+    Returns ``(code, partner, min_gap)``: an impact with grain ``partner``
+    (the deepest overlap), the floor, or a contact loss (``partner`` 0 for
+    ``ca``, 1 for ``cb``, 2 for both); ``min_gap`` is the smallest relative gap
+    to grains that are not contacts.
+    """
+    r = gconst[i, G_R]
+    code = 0
+    partner = -1
+    worst = 1e300
+    for q in range(ncand):
+        j = cand[q]
+        if j == i or j == ca or j == cb:
+            continue
+        c = image_near(j, x, pos, length, width)
+        d = sub(x, c)
+        gap = (norm(d) - r - gconst[j, G_R]) / r
+        if gap < worst:
+            worst = gap
+            if gap < -_OVERLAP_EPS:
+                code = _IMPACT
+                partner = j
+    if code == 0 and x[2] - r < -_OVERLAP_EPS * r:
+        return _FLOOR, -1, worst
+    if code != 0:
+        return code, partner, worst
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        if roll1_normal_force(i, x, v, c, r + gconst[ca, G_R], gconst, par) < 0.0:
+            return _LOSS, 0, worst
+    elif st == ROLL2:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        n1, n2 = roll2_normal_forces(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], gconst, par)
+        if n1 < 0.0 and n2 < 0.0:
+            return _LOSS, 2, worst
+        if n1 < 0.0:
+            return _LOSS, 0, worst
+        if n2 < 0.0:
+            return _LOSS, 1, worst
+    return 0, -1, worst
+
+
+# ------------------------------------------------------------------ bookkeeping
+@njit(cache=True)
+def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
+    """Count a state transition and log it while the event log has room."""
+    counts[N_COUNTS + 5 * st_from + st_to] += 1
+    k = nev[0]
+    if k >= events.shape[0]:
+        counts[C_EVENTS_DROPPED] += 1
+        return
+    events[k, E_TIME] = t
+    events[k, E_GRAIN] = i
+    events[k, E_FROM] = st_from
+    events[k, E_TO] = st_to
+    events[k, E_X] = x[0]
+    events[k, E_Y] = x[1]
+    events[k, E_Z] = x[2]
+    events[k, E_PARTNER] = partner
+    nev[0] = k + 1
+
+
+@njit(cache=True)
+def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
+    """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
+    nx = x[0] % length
+    ny = x[1] % width
+    cell_remove(levels, z0, head, nxt, gclass, pos, i)
+    pos[i, 0] = nx
+    pos[i, 1] = ny
+    pos[i, 2] = x[2]
+    cell_insert(levels, z0, head, nxt, gclass, pos, i)
+
+
+@njit(cache=True)
+def set_moving(i, on, moving, slot, nmov):
+    if on and slot[i] < 0:
+        moving[nmov[0]] = i
+        slot[i] = nmov[0]
+        nmov[0] += 1
+    elif not on and slot[i] >= 0:
+        last = moving[nmov[0] - 1]
+        moving[slot[i]] = last
+        slot[last] = slot[i]
+        slot[i] = -1
+        nmov[0] -= 1
+
+
+@njit(cache=True)
+def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
+                    buf, length, width, r_max):
+    """Flag for re-testing every REST grain that leans on grain ``i``."""
+    p = (pos[i, 0], pos[i, 1], pos[i, 2])
+    reach = gconst[i, G_R] + r_max
+    n = cell_query(levels, z0, head, nxt, p[0], p[1], reach, p[2] - reach, p[2] + reach, buf)
+    for q in range(n):
+        j = buf[q]
+        if state[j] != REST or dirty[j]:
+            continue
+        for s in range(supports.shape[1]):
+            if supports[j, s] < 0:
+                break
+            if supports[j, s] == i:
+                dirty[j] = True
+                dirty_list[ndirty[0]] = j
+                ndirty[0] += 1
+                break
+
+
+@njit(cache=True)
+def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum):
+    """Stationary (REST or FIXED) grains touching grain ``i`` at ``x``."""
+    r = gconst[i, G_R]
+    k = 0
+    for q in range(ncand):
+        j = cand[q]
+        if j == i or (state[j] != REST and state[j] != FIXED):
+            continue
+        c = image_near(j, x, pos, length, width)
+        big_r = r + gconst[j, G_R]
+        if norm(sub(x, c)) - big_r <= _TOUCH_TOL * r and k < ids.shape[0]:
+            ids[k] = j
+            for a in range(3):
+                centres[k, a] = c[a]
+            rsum[k] = big_r
+            k += 1
+    return k
+
+
+# ------------------------------------------------------------------ state choice
+@njit(cache=True)
+def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
+    """Inertia that multiplies the speed of grain ``i`` in state ``st``."""
+    if st == ROLL1:
+        return roll1_mass(i, gconst, par)
+    if st == ROLL2:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        return roll2_mass(i, groove_cos_half_gamma(x, c1, c2), gconst, par)
+    return translational_mass(i, gconst)
+
+
+@njit(cache=True)
+def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts, vel, supports, par,
+                         length, width, h):
+    """Set the state, contacts and velocity of moving grain ``i`` touching ``ids[:k]``.
+
+    ``v`` has no component into any of the contacts.  Contacts it separates
+    from are dropped.  With three or more contacts the grain stops and the
+    REST test decides (the motion it starts from rest otherwise); with two it
+    rolls in their groove if both normal forces are non-negative, else on the
+    one that holds, else it flies free; with one it rolls on it if it is
+    pressed on, else flies.  Entering a state of larger inertia (spin-up of a
+    rolling grain) keeps ``(inertia * speed)``, so kinetic energy never rises.
+    Returns the new state.
+    """
+    r = gconst[i, G_R]
+    # separation threshold: round-off of projections, on the scale of the speed
+    # or of the settling speed sqrt(g D)
+    g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
+    sep_tol = 1e-9 * (norm(v) + math.sqrt(2.0 * r * g_mag)) + 1e-300
+    keep = np.empty(MAX_SUPPORTS, dtype=np.int64)
+    centres = np.empty((MAX_SUPPORTS, 3))
+    rsum = np.empty(MAX_SUPPORTS)
+    # stationary contacts first: only they can hold a resting grain
+    order = np.empty(max(k, 1), dtype=np.int64)
+    n_stat = 0
+    for q in range(k):
+        if state[ids[q]] == REST or state[ids[q]] == FIXED:
+            order[n_stat] = ids[q]
+            n_stat += 1
+    n_all = n_stat
+    for q in range(k):
+        if not (state[ids[q]] == REST or state[ids[q]] == FIXED):
+            order[n_all] = ids[q]
+            n_all += 1
+    if n_stat >= 3:
+        # a grain that meets its third contact without rebounding stops there if
+        # the contacts hold it (PHYSICS.md §4, cessation)
+        forces = np.empty(n_stat)
+        for q in range(n_stat):
+            c = image_near(order[q], x, pos, length, width)
+            for a in range(3):
+                centres[q, a] = c[a]
+            rsum[q] = r + gconst[order[q], G_R]
+        f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+        st, a, b = quasi_static_motion(x, centres, rsum, n_stat, f, forces)
+        if st == REST:
+            state[i] = REST
+            contacts[i, 0] = -1
+            contacts[i, 1] = -1
+            for a in range(3):
+                vel[i, a] = 0.0
+            for s in range(MAX_SUPPORTS):
+                supports[i, s] = order[s] if s < n_stat else -1
+            return REST
+    f_rest = force_on(i, x, v, gconst, par)
+    m_trans = translational_mass(i, gconst)
+    nk = 0
+    n_stat_kept = 0
+    for q in range(n_all):
+        j = order[q]
+        c = image_near(j, x, pos, length, width)
+        n = unit(sub(x, c))
+        # separating, unless the forces would bring it back within the sub-step
+        # (no endless train of ever smaller inelastic bounces)
+        pull_back = max(0.0, -dot(f_rest, n)) / m_trans * h
+        if dot(v, n) > sep_tol + pull_back:
+            continue
+        if nk == MAX_SUPPORTS or (nk >= 2 and q >= n_stat and n_stat_kept < 3):
+            break      # a moving contact can carry a rolling grain, never a resting one
+        keep[nk] = j
+        for a in range(3):
+            centres[nk, a] = c[a]
+        rsum[nk] = r + gconst[j, G_R]
+        nk += 1
+        if q < n_stat:
+            n_stat_kept += 1
+    new_state = FREE
+    ca = -1
+    cb = -1
+    new_v = v
+    if nk >= 3 and n_stat_kept == nk:
+        forces = np.empty(nk)
+        f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+        st, a, b = quasi_static_motion(x, centres, rsum, nk, f, forces)
+        new_v = (0.0, 0.0, 0.0)
+        if st == REST or st < 0:
+            new_state = REST
+            for s in range(MAX_SUPPORTS):
+                supports[i, s] = keep[s] if s < nk else -1
+        elif st == ROLL2:
+            new_state, ca, cb = ROLL2, keep[a], keep[b]
+        elif st == ROLL1:
+            new_state, ca = ROLL1, keep[a]
+    elif nk == 2:
+        c1 = (centres[0, 0], centres[0, 1], centres[0, 2])
+        c2 = (centres[1, 0], centres[1, 1], centres[1, 2])
+        xo, a_hat, xi, _ = groove_frame(c1, c2, rsum[0], rsum[1])
+        t_hat = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
+        vt = scale(dot(v, t_hat), t_hat)
+        n1, n2 = roll2_normal_forces(i, x, vt, c1, c2, rsum[0], rsum[1], gconst, par)
+        # the two-contact complementarity problem: exactly one active set is
+        # consistent (both, one or none); a contact left inactive must open, its
+        # gap accelerating apart: gap'' = n . x'' + |v|**2 / R >= 0
+        new_state, ca, cb, new_v = ROLL2, keep[0], keep[1], vt
+        if not (n1 >= 0.0 and n2 >= 0.0):
+            m_free = translational_mass(i, gconst)
+            f = force_on(i, x, vt, gconst, par)
+            na = unit(sub(x, c1))
+            nb = unit(sub(x, c2))
+            v2 = dot(vt, vt)
+            found = False
+            for s in range(2):
+                c = c1 if s == 0 else c2
+                n_on = na if s == 0 else nb
+                n_off = nb if s == 0 else na
+                if roll1_normal_force(i, x, vt, c, rsum[s], gconst, par) < 0.0:
+                    continue
+                acc = add_scaled(scale(1.0 / roll1_mass(i, gconst, par), tangential_part(f, n_on)), -v2 / rsum[s],
+                                 n_on)
+                if dot(n_off, acc) + v2 / rsum[1 - s] >= 0.0:
+                    new_state, ca, cb, new_v = ROLL1, keep[s], -1, vt
+                    found = True
+                    break
+            if not found:
+                acc = scale(1.0 / m_free, f)
+                if dot(na, acc) + v2 / rsum[0] >= 0.0 and dot(nb, acc) + v2 / rsum[1] >= 0.0:
+                    new_state, ca, cb, new_v = FREE, -1, -1, vt
+    elif nk == 1:
+        c = (centres[0, 0], centres[0, 1], centres[0, 2])
+        vt1 = tangential_part(v, unit(sub(x, c)))
+        if roll1_normal_force(i, x, vt1, c, rsum[0], gconst, par) >= 0.0:
+            new_state, ca, new_v = ROLL1, keep[0], vt1
+    if new_state != REST:
+        for s in range(MAX_SUPPORTS):
+            supports[i, s] = -1
+        m_after = effective_mass(i, new_state, x, ca, cb, pos, gconst, par, length, width)
+        if m_after > m_before:
+            new_v = scale(m_before / m_after, new_v)
+    state[i] = new_state
+    contacts[i, 0] = ca
+    contacts[i, 1] = cb
+    for a in range(3):
+        vel[i, a] = new_v[a]
+    return new_state
+
+
+@njit(cache=True)
+def _feasible(v, nn, k, tol):
+    for q in range(k):
+        if v[0] * nn[q, 0] + v[1] * nn[q, 1] + v[2] * nn[q, 2] < -tol:
+            return False
+    return True
+
+
+@njit(cache=True)
+def project_out_of_contacts(v, x, ids, k, pos, length, width):
+    """The velocity nearest to ``v`` that enters none of the contacts ``ids[:k]``.
+
+    An inelastic multi-contact impact: ``v' = v + sum_a lambda_a n_a`` with
+    ``lambda >= 0`` on an active set of at most three contacts, found by trying
+    every active set (exact; impacts are rare).  Three independent active
+    contacts give ``v' = 0``.
+    """
+    nn = np.empty((max(k, 1), 3))
+    for q in range(k):
+        n = unit(sub(x, image_near(ids[q], x, pos, length, width)))
+        nn[q, 0], nn[q, 1], nn[q, 2] = n
+    tol = 1e-12 * (norm(v) + 1e-300)
+    if _feasible(v, nn, k, tol):
+        return v
+    best = (0.0, 0.0, 0.0)
+    best_d = 1e300
+    for a in range(k):
+        na = (nn[a, 0], nn[a, 1], nn[a, 2])
+        la = -dot(v, na)
+        if la >= 0.0:
+            w = add_scaled(v, la, na)
+            d = la * la
+            if d < best_d and _feasible(w, nn, k, tol):
+                best, best_d = w, d
+        for b in range(a + 1, k):
+            nb = (nn[b, 0], nn[b, 1], nn[b, 2])
+            c = dot(na, nb)
+            det = 1.0 - c * c
+            if det > 1e-12:
+                ra, rb = -dot(v, na), -dot(v, nb)
+                l1 = (ra - c * rb) / det
+                l2 = (rb - c * ra) / det
+                if l1 >= 0.0 and l2 >= 0.0:
+                    w = add_scaled(add_scaled(v, l1, na), l2, nb)
+                    d = norm(sub(w, v)) ** 2
+                    if d < best_d and _feasible(w, nn, k, tol):
+                        best, best_d = w, d
+            for m in range(b + 1, k):
+                nm = (nn[m, 0], nn[m, 1], nn[m, 2])
+                det3 = dot(na, cross(nb, nm))
+                if abs(det3) > 1e-9:
+                    # all three active: v' . n = 0 for each independent normal, so v' = 0;
+                    # admissible when -v is a non-negative combination of them
+                    mv = scale(-1.0, v)
+                    l1 = dot(mv, cross(nb, nm)) / det3
+                    l2 = dot(na, cross(mv, nm)) / det3
+                    l3 = dot(na, cross(nb, mv)) / det3
+                    if l1 >= 0.0 and l2 >= 0.0 and l3 >= 0.0:
+                        d = dot(v, v)
+                        if d < best_d:
+                            best, best_d = (0.0, 0.0, 0.0), d
+    return best
+
+
+@njit(cache=True)
+def restitution(st_number, par):
+    """Coefficient of restitution at Stokes number ``st_number`` (0 at or below St_c)."""
+    st_c = par[P_ST_C]
+    if st_number <= st_c:
+        return 0.0
+    if par[P_REST_MODEL] == 1:
+        return par[P_E_CONST]
+    return par[P_E_DRY] * (1.0 - st_c / st_number)
+
+
+@njit(cache=True)
+def stokes_number(vn, i, gconst, par):
+    return par[P_RHO_S] / par[P_RHO] * vn * 2.0 * gconst[i, G_R] / (9.0 * par[P_NU])
+
+
+@njit(cache=True)
+def reseat(i, st, ca, cb, pos, vel, gconst, length, width, levels, z0, head, nxt, gclass):
+    """Put a rolling grain back on the constraint of its (moving) contacts' current positions.
+
+    Returns False when the contacts have moved so that it cannot touch both.
+    """
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    v = (vel[i, 0], vel[i, 1], vel[i, 2])
+    r = gconst[i, G_R]
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        xn, n = sphere_project(x, c, r + gconst[ca, G_R])
+        vn = tangential_part(v, n)
+    else:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        xo, a_hat, xi, _ = groove_frame(c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R])
+        if xi <= 0.0:
+            return False
+        u = sub(x, xo)
+        u = add_scaled(u, -dot(u, a_hat), a_hat)
+        if norm(u) == 0.0:
+            return False
+        xn = add_scaled(xo, xi, unit(u))
+        t_hat = cross(a_hat, unit(u))
+        vn = scale(dot(v, t_hat), t_hat)
+    move_to(i, xn, pos, length, width, levels, z0, head, nxt, gclass)
+    for a in range(3):
+        vel[i, a] = vn[a]
+    return True
+
+
+# ------------------------------------------------------------------ one grain, one sub-step
+@njit(cache=True)
+def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
+                  head, nxt, gclass, cand, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag,
+                  events, nev, r_max, ids, centres, rsum):
+    """Move grain ``i`` through one sub-step of length ``h``, resolving events on the way."""
+    t_left = h
+    stalls = 0
+    for _ in range(_MAX_EVENTS):
+        st = state[i]
+        if t_left <= 0.0 or (st != FREE and st != ROLL1 and st != ROLL2):
+            return OK
+        ca = contacts[i, 0]
+        cb = contacts[i, 1]
+        # a contact that is itself moving is treated as stationary during the step
+        # [paper]: the grain is re-seated on its current position first
+        if (ca >= 0 and state[ca] != REST and state[ca] != FIXED) or \
+           (cb >= 0 and state[cb] != REST and state[cb] != FIXED):
+            if not reseat(i, st, ca, cb, pos, vel, gconst, length, width, levels, z0, head, nxt, gclass):
+                x = (pos[i, 0], pos[i, 1], pos[i, 2])
+                v = (vel[i, 0], vel[i, 1], vel[i, 2])
+                m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+                k = 0
+                for j in (ca, cb):
+                    if j >= 0 and (state[j] == REST or state[j] == FIXED):
+                        ids[k] = j
+                        k += 1
+                new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
+                                           par, length, width, h)
+                log_event(events, nev, counts, t, i, st, new, x, -1)
+                continue
+        x0 = (pos[i, 0], pos[i, 1], pos[i, 2])
+        v0 = (vel[i, 0], vel[i, 1], vel[i, 2])
+        x1, v1 = integrate(i, st, x0, v0, ca, cb, t_left, pos, gconst, par, length, width)
+        if not (math.isfinite(x1[0]) and math.isfinite(x1[1]) and math.isfinite(x1[2])
+                and math.isfinite(v1[0]) and math.isfinite(v1[1]) and math.isfinite(v1[2])):
+            fdiag[F_LOST_TIME] = t
+            fdiag[F_LOST_X], fdiag[F_LOST_Y], fdiag[F_LOST_Z] = x0
+            return LOST
+        r = gconst[i, G_R]
+        reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r
+        ncand = cell_query(levels, z0, head, nxt, x0[0], x0[1], reach, x0[2] - reach, x0[2] + reach, cand)
+        code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        if code == 0:
+            move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass)
+            for a in range(3):
+                vel[i, a] = v1[a]
+            fdiag[F_MAX_OVERLAP] = max(fdiag[F_MAX_OVERLAP], -gap * r)
+            return OK
+        # locate the event: the largest fraction of t_left that is still event-free
+        counts[C_BISECTIONS] += 1
+        lo = 0.0
+        hi = 1.0
+        xl, vl = x0, v0
+        # an event already at the smallest fraction the bisection resolves needs no bisection
+        s_min = 0.5**_BISECT_ITERS
+        xm, vm = integrate(i, st, x0, v0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
+        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        n_iter = _BISECT_ITERS
+        if c_m != 0:
+            code, partner = c_m, p_m
+            n_iter = 0
+        for _it in range(n_iter):
+            mid = 0.5 * (lo + hi)
+            xm, vm = integrate(i, st, x0, v0, ca, cb, mid * t_left, pos, gconst, par, length, width)
+            c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
+            if c_m == 0:
+                lo = mid
+                xl, vl = xm, vm
+                gap = g_m
+            else:
+                hi = mid
+                code, partner = c_m, p_m
+        if lo == 0.0:
+            counts[C_STALLED] += 1
+            stalls += 1
+        move_to(i, xl, pos, length, width, levels, z0, head, nxt, gclass)
+        for a in range(3):
+            vel[i, a] = vl[a]
+        if lo > 0.0:
+            fdiag[F_MAX_OVERLAP] = max(fdiag[F_MAX_OVERLAP], -gap * r)
+        t_event = t + (h - t_left) + lo * t_left
+        t_left -= lo * t_left
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        v = vl
+        m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+        if code == _FLOOR:
+            state[i] = FIXED
+            contacts[i, 0] = -1
+            contacts[i, 1] = -1
+            for a in range(3):
+                vel[i, a] = 0.0
+            set_moving(i, False, moving, slot, nmov)
+            counts[C_FLOOR] += 1
+            log_event(events, nev, counts, t_event, i, st, FIXED, x, -1)
+            return OK
+        partner_moving = code == _IMPACT and (state[partner] == FREE or state[partner] == ROLL1
+                                              or state[partner] == ROLL2)
+        if partner_moving and stalls > 1:
+            # pressed against a moving grain with no room to move: the model has no
+            # contact force between moving grains, so the grain waits out the rest of
+            # the sub-step rather than exchanging impulses without end
+            return OK
+        if code == _IMPACT and stalls > 0 and not partner_moving:
+            # no room to move with this velocity: the grain stops among the grains it
+            # touches and starts again from rest, if the REST test lets it; a second
+            # stall in one sub-step means it is jammed, and it rests
+            k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
+            if stalls > 1:
+                state[i] = REST
+                contacts[i, 0] = -1
+                contacts[i, 1] = -1
+                for a in range(3):
+                    vel[i, a] = 0.0
+                for s in range(MAX_SUPPORTS):
+                    supports[i, s] = ids[s] if s < k else -1
+                new = REST
+            else:
+                new = choose_moving_motion(i, x, (0.0, 0.0, 0.0), ids, k, m0, pos, gconst, state, contacts, vel,
+                                           supports, par, length, width, h)
+            log_event(events, nev, counts, t_event, i, st, new, x, partner)
+        elif code == _LOSS:
+            k = 0
+            if partner == 1:
+                ids[0] = ca
+                k = 1
+            elif partner == 0:
+                ids[0] = cb
+                k = 1 if cb >= 0 else 0
+            new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
+                                       par, length, width, h)
+            log_event(events, nev, counts, t_event, i, st, new, x, -1)
+        else:
+            resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts, supports,
+                           gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events, nev,
+                           ids, centres, rsum)
+        if state[i] == REST or state[i] == FIXED:
+            set_moving(i, False, moving, slot, nmov)
+            return OK
+    counts[C_STALLED] += 1
+    return OK
+
+
+@njit(cache=True)
+def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
+                   length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum):
+    """Resolve the impact of moving grain ``i`` on grain ``m`` (PHYSICS.md §4, Collisions)."""
+    cm = image_near(m, x, pos, length, width)
+    n = unit(sub(x, cm))
+    moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
+    if moving_partner:
+        vm = (vel[m, 0], vel[m, 1], vel[m, 2])
+        vn = -dot(sub(v, vm), n)
+        mi = translational_mass(i, gconst)
+        mm = translational_mass(m, gconst)
+        e = restitution(stokes_number(max(vn, 0.0), i, gconst, par), par)
+        # two moving grains pressed together by their forces have no contact force in
+        # the model: the impulse also leaves them separating at the rate at which
+        # those forces would close the gap within the rest of the sub-step
+        xm = (pos[m, 0], pos[m, 1], pos[m, 2])
+        fi = force_on(i, x, v, gconst, par)
+        fm = force_on(m, xm, vm, gconst, par)
+        closing = -(dot(fi, n) / mi - dot(fm, n) / mm) * t_left
+        v_sep = max(e * max(vn, 0.0), closing, 0.0)
+        if vn + v_sep <= 0.0:
+            return
+        j_imp = (vn + v_sep) / (1.0 / mi + 1.0 / mm)
+        vi_new = add_scaled(v, j_imp / mi, n)
+        vm_new = add_scaled(vm, -j_imp / mm, n)
+        counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
+        for a in range(3):
+            vel[i, a] = vi_new[a]
+            vel[m, a] = vm_new[a]
+        if e == 0.0 and closing > 0.0 and st != ROLL2:
+            # pressed onto a moving grain without rebound: i gains it as a contact,
+            # treated as stationary during that contact [paper]
+            k = 0
+            if ca >= 0:
+                ids[k] = ca
+                k += 1
+            ids[k] = m
+            k += 1
+            vi = project_out_of_contacts(vi_new, x, ids, k, pos, length, width)
+            new = choose_moving_motion(i, x, vi, ids, k, m0, pos, gconst, state, contacts, vel, supports, par,
+                                       length, width, h)
+            if new != st:
+                log_event(events, nev, counts, t, i, st, new, x, m)
+            if new == REST:
+                set_moving(i, False, moving, slot, nmov)
+            return
+        # rolling grains keep their constraints: drop velocity into their supports
+        for g in (i, m):
+            sg = state[g]
+            if sg == ROLL1 or sg == ROLL2:
+                xg = (pos[g, 0], pos[g, 1], pos[g, 2])
+                vg = (vel[g, 0], vel[g, 1], vel[g, 2])
+                mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
+                k = 0
+                for c in (contacts[g, 0], contacts[g, 1]):
+                    if c >= 0:
+                        ids[k] = c
+                        k += 1
+                vg = project_out_of_contacts(vg, xg, ids, k, pos, length, width)
+                new = choose_moving_motion(g, xg, vg, ids, k, mg, pos, gconst, state, contacts, vel, supports,
+                                           par, length, width, h)
+                if new != sg:
+                    log_event(events, nev, counts, t, g, sg, new, xg, i if g == m else m)
+                if new == REST:
+                    set_moving(g, False, moving, slot, nmov)
+        return
+    vn = -dot(v, n)
+    if vn < 0.0:
+        vn = 0.0
+    e = restitution(stokes_number(vn, i, gconst, par), par)
+    if e > 0.0:
+        # rebound off m; other contacts met at the same time are inelastic
+        v = add_scaled(v, (1.0 + e) * vn, n)
+    k = 0
+    for c in (ca, cb):
+        if c >= 0:
+            ids[k] = c
+            k += 1
+    # every stationary grain it touches now: m, and any other met at the same time
+    nt = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids[k:], centres, rsum)
+    k2 = k
+    for q in range(nt):
+        j = ids[k + q]
+        dup = False
+        for s in range(k):
+            if ids[s] == j:
+                dup = True
+        if not dup and (e == 0.0 or j != m):
+            ids[k2] = j
+            k2 += 1
+    k = k2
+    v = project_out_of_contacts(v, x, ids, k, pos, length, width)
+    if e > 0.0:
+        counts[C_REBOUND_STATIONARY] += 1
+    else:
+        counts[C_STICK_STATIONARY] += 1
+    new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
+                               width, h)
+    log_event(events, nev, counts, t, i, st, new, x, m)
+
+
+# ------------------------------------------------------------------ the step
+@njit(cache=True)
+def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
+                   buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max):
+    """REST test of every flagged grain; the ones that fail start moving from rest."""
+    m = supports.shape[1]
+    centres = np.empty((m, 3))
+    rsum = np.empty(m)
+    ids = np.empty(m, dtype=np.int64)
+    forces = np.empty(m)
+    n = ndirty[0]
+    for q in range(n):
+        i = dirty_list[q]
+        dirty[i] = False
+        if state[i] != REST:
+            continue
+        counts[C_RETESTS] += 1
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        k = 0
+        for s in range(m):
+            j = supports[i, s]
+            if j < 0:
+                break
+            if state[j] == REST or state[j] == FIXED:
+                c = image_near(j, x, pos, length, width)
+                ids[k] = j
+                for a in range(3):
+                    centres[k, a] = c[a]
+                rsum[k] = gconst[i, G_R] + gconst[j, G_R]
+                k += 1
+        f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+        st, a, b = quasi_static_motion(x, centres, rsum, k, f, forces)
+        if st == REST or st < 0:
+            for s in range(m):
+                supports[i, s] = ids[s] if s < k else -1
+            continue
+        state[i] = st
+        contacts[i, 0] = ids[a] if a >= 0 else -1
+        contacts[i, 1] = ids[b] if b >= 0 else -1
+        for s in range(m):
+            supports[i, s] = -1
+        set_moving(i, True, moving, slot, nmov)
+        log_event(events, nev, counts, t, i, REST, st, x, -1)
+        flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
+                        buf, length, width, r_max)
+    # grains flagged while this ran are kept for the next step
+    k = 0
+    for q in range(n, ndirty[0]):
+        dirty_list[k] = dirty_list[q]
+        k += 1
+    ndirty[0] = k
+
+
+@njit(cache=True)
+def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
+    """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
+    worst = 0.0
+    for q in range(nmov[0]):
+        i = moving[q]
+        v = (vel[i, 0], vel[i, 1], vel[i, 2])
+        f = force_on(i, (pos[i, 0], pos[i, 1], pos[i, 2]), v, gconst, par)
+        disp = norm(v) * h + 0.5 * norm(f) / translational_mass(i, gconst) * h * h
+        worst = max(worst, disp)
+    return max(1, int(math.ceil(worst / (par[P_SUBSTEP] * d_min))))
+
+
+@njit(cache=True)
+def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
+              head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
+              flux, d_min, r_max):
+    """Advance the patch ``n_steps`` steps of ``dt``; ``flux[k]`` gets q after step k.
+
+    Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
+    velocity became non-finite) or TOO_MANY_SUBSTEPS.
+    """
+    n = pos.shape[0]
+    buf = np.empty(n, dtype=np.int64)
+    cand = np.empty(n, dtype=np.int64)
+    work = np.empty(n, dtype=np.int64)
+    ids = np.empty(MAX_SUPPORTS, dtype=np.int64)
+    centres = np.empty((MAX_SUPPORTS, 3))
+    rsum = np.empty(MAX_SUPPORTS)
+    area = length * width
+    t = t0
+    for step in range(n_steps):
+        retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
+                       nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
+        n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
+        if n_sub > par[P_MAX_SUBSTEPS]:
+            return TOO_MANY_SUBSTEPS, step, n_sub
+        h = dt / n_sub
+        for sub_i in range(n_sub):
+            counts[C_SUBSTEPS] += 1
+            nm = nmov[0]
+            for q in range(nm):
+                work[q] = moving[q]
+            for q in range(nm):
+                i = work[q]
+                if slot[i] < 0:
+                    continue
+                counts[C_GRAIN_SUBSTEPS] += 1
+                was = state[i]
+                code = advance_grain(i, h, t + sub_i * h, pos, vel, state, contacts, supports, gconst, par,
+                                     length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
+                                     dirty, dirty_list, ndirty, counts, fdiag, events, nev, r_max, ids, centres,
+                                     rsum)
+                if code != OK:
+                    return code, step, i
+                if state[i] == REST and was != REST:
+                    set_moving(i, False, moving, slot, nmov)
+        t = t0 + (step + 1) * dt
+        q_sum = 0.0
+        for q in range(nmov[0]):
+            i = moving[q]
+            q_sum += gconst[i, G_VOL] * vel[i, 0]
+        flux[step] = q_sum / area
+    return OK, n_steps, -1

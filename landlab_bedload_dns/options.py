@@ -1,0 +1,145 @@
+"""Physics options of a patch: named, validated, with the defaults of PHYSICS.md.
+
+:class:`PhysicsOptions` is the single truth about them: ``Patch(**options)``
+passes its keywords here, the numba kernels read the packed array of
+:meth:`PhysicsOptions.to_array`, and output files store :meth:`as_dict`.
+
+Examples
+--------
+>>> opts = PhysicsOptions(mode="slide", added_mass_coefficient=0.0)
+>>> opts.mode, opts.critical_stokes
+('slide', 105.0)
+>>> PhysicsOptions(mode="spin")
+Traceback (most recent call last):
+...
+ValueError: mode must be one of ['roll', 'slide'], got 'spin'
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._validation import finite, non_negative, one_of, positive
+from .forces import DRAG_LAWS
+
+RESTITUTION_MODELS = {"stokes": 0, "constant": 1}
+MODES = {"roll": 0, "slide": 1}
+
+# indices into the packed parameter array read by the kernels
+(P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
+ P_E_DRY, P_E_CONST, P_ST_C, P_SUBSTEP, P_UX, P_MAX_SUBSTEPS) = range(18)
+N_PARAMS = 18
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsOptions:
+    """Physical constants and model choices (PHYSICS.md; SI units).
+
+    Parameters
+    ----------
+    rho_s, rho : float
+        Grain and fluid density (kg/m**3).
+    nu : float
+        Kinematic viscosity (m**2/s).
+    g : float
+        Gravity (m/s**2); 0 switches weight off (a test option).
+    bed_slope_angle : float
+        Bed slope angle beta (radians): gravity is ``g (sin b, 0, -cos b)``.
+    mode : {"roll", "slide"}
+        Rolling without slip (``I = 2/5 m r**2``) or frictionless sliding.
+    added_mass_coefficient : float
+        ``C_m``; every moving state has translational inertia ``m + C_m rho V``.
+    drag : bool
+        Fluid drag on or off (off: a test option).
+    drag_law : {"dallavalle", "schiller_naumann", "constant"}
+    drag_coefficient : float
+        ``C_D`` of the constant law.
+    uniform_flow : float
+        Streamwise velocity (m/s) of a uniform flow acting on every moving
+        grain (issue 3's scene; 0: still water).
+    restitution : {"stokes", "constant"}
+        ``e = e_dry (1 - St_c / St)`` above ``St_c``, or ``restitution_constant``.
+    restitution_dry, restitution_constant : float
+    critical_stokes : float
+        ``St_c``: no rebound at or below it.
+    substep_fraction : float
+        ``c``: a grain moves at most ``c D_min`` per sub-step.
+    max_substeps : int
+        A step that would need more sub-steps is refused with an error.
+    """
+
+    rho_s: float = 2650.0
+    rho: float = 1000.0
+    nu: float = 1.0e-6
+    g: float = 9.81
+    bed_slope_angle: float = 0.0
+    mode: str = "roll"
+    added_mass_coefficient: float = 0.5
+    drag: bool = True
+    drag_law: str = "dallavalle"
+    drag_coefficient: float = 0.76
+    uniform_flow: float = 0.0
+    restitution: str = "stokes"
+    restitution_dry: float = 0.8
+    restitution_constant: float = 0.5
+    critical_stokes: float = 105.0
+    substep_fraction: float = 0.05
+    max_substeps: int = 10000
+
+    def __post_init__(self):
+        positive("rho_s", self.rho_s)
+        positive("rho", self.rho)
+        if not self.rho_s > self.rho:
+            raise ValueError(f"rho_s must exceed rho for grains that settle, got {self.rho_s!r}")
+        positive("nu", self.nu)
+        non_negative("g", self.g)
+        beta = finite("bed_slope_angle", self.bed_slope_angle)
+        if not -0.5 * math.pi < beta < 0.5 * math.pi:
+            raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
+        one_of("mode", self.mode, MODES)
+        non_negative("added_mass_coefficient", self.added_mass_coefficient)
+        if not isinstance(self.drag, (bool, np.bool_)):
+            raise ValueError(f"drag must be True or False, got {self.drag!r}")
+        one_of("drag_law", self.drag_law, DRAG_LAWS)
+        positive("drag_coefficient", self.drag_coefficient)
+        finite("uniform_flow", self.uniform_flow)
+        one_of("restitution", self.restitution, RESTITUTION_MODELS)
+        for name in ("restitution_dry", "restitution_constant"):
+            e = non_negative(name, getattr(self, name))
+            if e > 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {e!r}")
+        non_negative("critical_stokes", self.critical_stokes)
+        c = positive("substep_fraction", self.substep_fraction)
+        if c > 0.5:
+            raise ValueError(f"substep_fraction must be at most 0.5, got {c!r}")
+        if int(self.max_substeps) != self.max_substeps or self.max_substeps < 1:
+            raise ValueError(f"max_substeps must be a positive whole number, got {self.max_substeps!r}")
+
+    @property
+    def gravity(self):
+        """Gravity vector (m/s**2)."""
+        b = self.bed_slope_angle
+        return (self.g * math.sin(b), 0.0, -self.g * math.cos(b))
+
+    def as_dict(self):
+        """Every option by name (for output files)."""
+        return dataclasses.asdict(self)
+
+    def to_array(self):
+        """Options packed for the numba kernels (indices ``P_*``)."""
+        a = np.zeros(N_PARAMS)
+        a[P_RHO_S], a[P_RHO], a[P_NU] = self.rho_s, self.rho, self.nu
+        a[P_GX], a[P_GY], a[P_GZ] = self.gravity
+        a[P_CM] = self.added_mass_coefficient
+        a[P_MODE] = MODES[self.mode]
+        a[P_DRAG_ON] = 1.0 if self.drag else 0.0
+        a[P_DRAG_LAW] = DRAG_LAWS[self.drag_law]
+        a[P_CD] = self.drag_coefficient
+        a[P_REST_MODEL] = RESTITUTION_MODELS[self.restitution]
+        a[P_E_DRY], a[P_E_CONST] = self.restitution_dry, self.restitution_constant
+        a[P_ST_C] = self.critical_stokes
+        a[P_SUBSTEP] = self.substep_fraction
+        a[P_UX] = self.uniform_flow
+        a[P_MAX_SUBSTEPS] = self.max_substeps
+        return a

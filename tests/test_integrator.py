@@ -1,0 +1,267 @@
+"""Single-grain physics of the integrator against independent solutions."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.states import FIXED, FREE, REST, ROLL1, ROLL2
+
+RHO_S, RHO, NU, G = 2650.0, 1000.0, 1.0e-6, 9.81
+R = RHO_S / RHO - 1.0
+
+
+def single_grain(d, z, box=None):
+    box = box or 10 * d
+    return GrainBed.from_arrays([[0.5 * box, 0.5 * box, z]], [d], [False], box, box)
+
+
+@pytest.mark.parametrize("d", [0.001, 0.005, 0.02])
+def test_terminal_settling_velocity(d):
+    """w**2 = 4/3 R g D / C_D(w D / nu), C_D = 0.44 + 24.4 / Re (Dallavalle)."""
+    w = brentq(lambda w: w**2 - 4.0 / 3.0 * R * G * d / (0.44 + 24.4 / (w * d / NU)), 1e-6, 10.0)
+    res = Patch(single_grain(d, 50.0), dt=1e-3).run(duration=2.0)
+    assert res.bed.state[0] == FREE
+    assert -res.bed.velocities[0, 2] == pytest.approx(w, rel=0.005)
+
+
+def on_top_of_sphere(offset):
+    d = 0.005
+    base = [0.05, 0.05, 0.0025]
+    top = [0.05 + offset * d, 0.05, 0.0025 + np.sqrt(d**2 - (offset * d) ** 2)]
+    return GrainBed.from_arrays([base, top], [d, d], [True, False], 0.1, 0.1)
+
+
+def leaving_angle(res):
+    """cos(theta) of the centre line when the grain leaves the sphere (ROLL1 -> FREE)."""
+    ev = res.events
+    leave = ev[(ev[:, 2] == ROLL1) & (ev[:, 3] == FREE)][0]
+    dz = leave[6] - 0.0025
+    return dz / 0.005
+
+
+@pytest.mark.parametrize("mode, cos_theta", [("slide", 2.0 / 3.0), ("roll", 10.0 / 17.0)])
+def test_leaving_a_sphere_gravity_only(mode, cos_theta):
+    """Energy and the normal force give cos(theta) = 2k / (1 + 2k), k = m / M_t: 2/3 sliding, 10/17 rolling."""
+    bed = on_top_of_sphere(1e-4)
+    assert bed.state[1] == ROLL1
+    res = Patch(bed, drag=False, added_mass_coefficient=0.0, mode=mode, dt=1e-3).run(duration=0.5)
+    got = np.degrees(np.arccos(leaving_angle(res)))
+    assert got == pytest.approx(np.degrees(np.arccos(cos_theta)), abs=0.2)
+
+
+def test_leaving_a_sphere_with_added_mass():
+    """With added mass m_a the normal force uses m + m_a and the tangential inertia m + m_a + I/r**2."""
+    m = RHO_S
+    ma = 0.5 * RHO
+    k = (m + ma) / (m + ma + 0.4 * m)
+    bed = on_top_of_sphere(1e-4)
+    res = Patch(bed, drag=False, dt=1e-3).run(duration=0.5)
+    got = np.degrees(np.arccos(leaving_angle(res)))
+    assert got == pytest.approx(np.degrees(np.arccos(2 * k / (1 + 2 * k))), abs=0.2)
+
+
+def groove_scene(slope):
+    """Two fixed 5 mm spheres along y; a third on top of their groove, just past the crest."""
+    d = 0.005
+    a = [0.05, 0.05, 0.0025]
+    b = [0.05, 0.05 + d, 0.0025]
+    xi = np.sqrt(d**2 - (d / 2) ** 2)
+    th0 = 0.01
+    top = [0.05 + xi * np.sin(th0), 0.05 + d / 2, 0.0025 + xi * np.cos(th0)]
+    bed = GrainBed.from_arrays([a, b, top], [d, d, d], [True, True, False], 0.1, 0.1)
+    return bed, xi, th0
+
+
+def groove_reference(t, xi, th0, slope, mass_factor):
+    """theta'' = W sin(theta + beta) / (M_g xi): the same one-degree-of-freedom equation, solved to 1e-12."""
+    W = (RHO_S - RHO) * G
+    M = mass_factor
+
+    def rhs(_, y):
+        return [y[1], W * np.sin(y[0] + slope) / (M * xi)]
+
+    sol = solve_ivp(rhs, (0, t[-1]), [th0, 0.0], t_eval=t, rtol=1e-12, atol=1e-14, method="DOP853")
+    return sol.y[0]
+
+
+def groove_error(dt, slope=0.05):
+    bed, xi, th0 = groove_scene(slope)
+    patch = Patch(bed, drag=False, dt=dt, bed_slope_angle=slope)
+    n_rec = int(round(0.05 / dt))
+    res = patch.run(duration=0.05, record_every=1)
+    pos = np.array(res.records["position"])[:, 2]
+    states = np.array(res.records["state"])[:, 2]
+    t = np.array(res.records["time"])
+    keep = states == ROLL2
+    theta = np.arctan2(pos[keep, 0] - 0.05, pos[keep, 2] - 0.0025)
+    # M_g = m + m_a + I / (r cos(gamma/2))**2 per unit volume; gamma = 60 degrees between the normals
+    m, ma = RHO_S, 0.5 * RHO
+    mass = m + ma + 0.4 * m / np.cos(np.radians(30.0)) ** 2
+    ref = groove_reference(t[keep], xi, th0, slope, mass)
+    assert keep.sum() > 0.5 * n_rec
+    return np.max(np.abs(theta - ref)) * xi
+
+
+def test_rolling_in_a_groove_against_solve_ivp():
+    e1 = groove_error(1e-3)
+    e2 = groove_error(5e-4)
+    print(f"groove rolling: max error {e1 / 0.005:.3g} D at dt = 1 ms, {e2 / 0.005:.3g} D at 0.5 ms, "
+          f"observed order {np.log2(e1 / e2):.2f}")
+    assert e1 < 1e-3 * 0.005
+    assert e2 < e1
+
+
+def falling_onto_sphere(speed, restitution=None):
+    d = 0.005
+    base = [0.05, 0.05, 0.0025]
+    top = [0.05, 0.05, 0.0025 + d + 1e-4]
+    bed = GrainBed.from_arrays([base, top], [d, d], [True, False], 0.1, 0.1)
+    bed.velocities[1] = [0.0, 0.0, -speed]
+    opts = dict(drag=False, g=0.0, dt=1e-4)
+    if restitution:
+        opts.update(restitution="constant", restitution_constant=restitution)
+    res = Patch(bed, **opts).run(duration=0.02)
+    return res
+
+
+def stokes(v, d=0.005):
+    return RHO_S / RHO * v * d / (9 * NU)
+
+
+@pytest.mark.parametrize("speed", [0.03, 0.07])
+def test_no_rebound_at_or_below_critical_stokes(speed):
+    assert stokes(speed) <= 105
+    res = falling_onto_sphere(speed)
+    assert res.diagnostics["stick_stationary"] == 1 and res.diagnostics["rebound_stationary"] == 0
+    assert res.bed.velocities[1, 2] == pytest.approx(0.0, abs=1e-12)
+    assert res.bed.state[1] == ROLL1
+
+
+@pytest.mark.parametrize("speed", [0.1, 0.5, 2.0])
+def test_rebound_restitution_above_critical_stokes(speed):
+    st = stokes(speed)
+    e = 0.8 * (1 - 105 / st)
+    res = falling_onto_sphere(speed)
+    assert res.diagnostics["rebound_stationary"] == 1
+    assert res.bed.velocities[1, 2] == pytest.approx(e * speed, rel=1e-9)
+
+
+def test_head_on_collision_conserves_momentum():
+    d1, d2 = 0.005, 0.008
+    bed = GrainBed.from_arrays([[0.03, 0.05, 0.05], [0.05, 0.05, 0.05]], [d1, d2], [False, False], 0.1, 0.1)
+    bed.velocities[0] = [0.3, 0.0, 0.0]
+    bed.velocities[1] = [-0.2, 0.0, 0.0]
+    patch = Patch(bed, drag=False, g=0.0, dt=1e-4)
+    # inertia of a free grain: (rho_s + C_m rho) V
+    mass = (RHO_S + 0.5 * RHO) * np.pi / 6 * np.array([d1, d2]) ** 3
+    p0 = mass @ bed.velocities
+    res = patch.run(duration=0.05)
+    assert res.diagnostics["rebound_moving"] == 1
+    p1 = mass @ res.bed.velocities
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+    # restitution from the Stokes number of the relative normal speed (grain 0's size)
+    st = stokes(0.5, d1)
+    e = 0.8 * (1 - 105 / st)
+    rel = res.bed.velocities[1, 0] - res.bed.velocities[0, 0]
+    assert rel == pytest.approx(e * 0.5, rel=1e-9)
+
+
+def test_deposited_bed_stays_at_rest_without_flow():
+    bed = GrainBed.deposit(length=0.1, width=0.05, d50=0.005, sigma_phi=0.5, layers=2, seed=5)
+    patch = Patch(bed, dt=1e-3)
+    res = patch.run(duration=10.0)   # 1e4 steps
+    assert res.flux_series.size == 10000
+    np.testing.assert_array_equal(res.bed.positions, bed.positions)
+    np.testing.assert_array_equal(res.bed.state, bed.state)
+    assert sum(sum(row.values()) for row in res.diagnostics["transitions"].values()) == 0
+    assert res.diagnostics["rest_retests"] == int((bed.state == REST).sum())   # each tested once, at the start
+
+
+def cloud_over_bed(n_cloud, seed=0, length=0.1, width=0.1, spacing=1.2):
+    """A loose cloud of ``n_cloud`` mixed grains, on a lattice ``spacing`` D_max apart, above a deposited bed."""
+    bed = GrainBed.deposit(length=length, width=width, d50=0.005, sigma_phi=0.5, layers=2, seed=seed)
+    rng = np.random.default_rng(seed)
+    d = rng.choice(bed.diameters, n_cloud)
+    step = spacing * bed.diameters.max()
+    nx, ny = int(bed.length // step), int(bed.width // step)
+    k = np.arange(n_cloud)
+    top = (bed.positions[:, 2] + bed.radii).max() + step
+    pts = np.c_[(k % nx + 0.5) * step, (k // nx % ny + 0.5) * step, top + (k // (nx * ny)) * step]
+    pts[:, :2] += rng.uniform(-0.02, 0.02, (n_cloud, 2)) * step
+    pos = np.vstack([bed.positions, pts])
+    diam = np.concatenate([bed.diameters, d])
+    fixed = np.concatenate([bed.fixed, np.zeros(n_cloud, bool)])
+    return GrainBed.from_arrays(pos, diam, fixed, bed.length, bed.width), bed.n_grains
+
+
+def kinetic_potential_energy(res, patch_bed):
+    """Sum of 1/2 M_eff v**2 + W z over mobile grains at each record (M_eff of each state)."""
+    vol = np.pi / 6 * patch_bed.diameters**3
+    m, ma = RHO_S * vol, 0.5 * RHO * vol
+    inertia = 0.4 * m
+    w = (RHO_S - RHO) * G * vol
+    out = []
+    for pos, vel, st, con in zip(*(res.records[k] for k in ("position", "velocity", "state", "contacts"))):
+        meff = m + ma
+        meff = np.where(st == ROLL1, m + ma + inertia, meff)
+        groove = np.nonzero(st == ROLL2)[0]
+        for i in groove:
+            n = []
+            for j in con[i]:
+                dd = pos[i] - pos[j]
+                dd[:2] -= np.array([patch_bed.length, patch_bed.width]) * np.round(dd[:2] / [patch_bed.length,
+                                                                                             patch_bed.width])
+                n.append(dd / np.linalg.norm(dd))
+            cos_half = np.sqrt(0.5 * (1 + n[0] @ n[1]))
+            meff[i] = m[i] + ma[i] + inertia[i] / cos_half**2
+        mobile = ~patch_bed.fixed
+        ke = 0.5 * meff * (vel**2).sum(axis=1)
+        out.append(np.sum((ke + w * pos[:, 2])[mobile]))
+    return np.array(out)
+
+
+def test_energy_never_increases_without_flow():
+    """Still water: drag, inelastic impacts and spin-up only take energy out.
+
+    Kinetic energy uses each state's inertia (m + m_a free; plus the rolling
+    inertia on supports).  A grain that leaves its support keeps spinning, but its
+    spin is not tracked, so that energy leaves the books: a decrease too.
+    """
+    bed, n_bed = cloud_over_bed(40, seed=1)
+    patch = Patch(bed, dt=5e-4)
+    res = patch.run(duration=0.3, record_every=1)
+    e = kinetic_potential_energy(res, patch.bed)
+    scale = np.ptp(e)
+    assert scale > 0
+    rises = np.diff(e)
+    print(f"largest rise {rises.max() / scale:.2e} of the energy released")
+    assert rises.max() <= 1e-6 * scale
+
+
+def settle_cloud(n_cloud, duration, **kw):
+    bed, n_bed = cloud_over_bed(n_cloud, seed=2, **kw)
+    res = Patch(bed, dt=1e-3).run(duration=duration)
+    out = res.bed
+    assert out.n_grains == bed.n_grains
+    assert np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))
+    assert np.all(out.positions[:, 2] - out.radii >= -1e-6 * out.diameters)   # none below the floor
+    from .conftest import periodic_gaps
+
+    i, j, gap = periodic_gaps(out.positions, out.radii, out.length, out.width, out.diameters.max())
+    assert (gap / np.minimum(out.diameters[i], out.diameters[j])).min() > -1e-6
+    assert res.diagnostics["max_overlap"] < 1e-6 * out.diameters.min()
+    assert res.diagnostics["reached_floor"] == 0
+    moving = np.isin(out.state[n_bed:], (FREE, ROLL1, ROLL2)).sum()
+    print(f"after {duration} s: {moving} of {n_cloud} still moving; {res.diagnostics}")
+    return res
+
+
+def test_cloud_settles_without_overlap_or_loss():
+    settle_cloud(200, 0.4)
+
+
+@pytest.mark.slow
+def test_dense_cloud_of_2000_settles_without_overlap_or_loss():
+    settle_cloud(2000, 1.0, length=0.2, width=0.1, spacing=1.1)
