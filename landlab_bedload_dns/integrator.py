@@ -39,7 +39,6 @@ from .contacts import (
     norm,
     quasi_static_motion,
     scale,
-    sphere_project,
     sub,
     tangential_part,
     unit,
@@ -645,38 +644,6 @@ def stokes_number(vn, i, gconst, par):
     return par[P_RHO_S] / par[P_RHO] * vn * 2.0 * gconst[i, G_R] / (9.0 * par[P_NU])
 
 
-@njit(cache=True)
-def reseat(i, st, ca, cb, pos, vel, gconst, length, width, levels, z0, head, nxt, gclass):
-    """Put a rolling grain back on the constraint of its (moving) contacts' current positions.
-
-    Returns False when the contacts have moved so that it cannot touch both.
-    """
-    x = (pos[i, 0], pos[i, 1], pos[i, 2])
-    v = (vel[i, 0], vel[i, 1], vel[i, 2])
-    r = gconst[i, G_R]
-    if st == ROLL1:
-        c = image_near(ca, x, pos, length, width)
-        xn, n = sphere_project(x, c, r + gconst[ca, G_R])
-        vn = tangential_part(v, n)
-    else:
-        c1 = image_near(ca, x, pos, length, width)
-        c2 = image_near(cb, x, pos, length, width)
-        xo, a_hat, xi, _ = groove_frame(c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R])
-        if xi <= 0.0:
-            return False
-        u = sub(x, xo)
-        u = add_scaled(u, -dot(u, a_hat), a_hat)
-        if norm(u) == 0.0:
-            return False
-        xn = add_scaled(xo, xi, unit(u))
-        t_hat = cross(a_hat, unit(u))
-        vn = scale(dot(v, t_hat), t_hat)
-    move_to(i, xn, pos, length, width, levels, z0, head, nxt, gclass)
-    for a in range(3):
-        vel[i, a] = vn[a]
-    return True
-
-
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit(cache=True)
 def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
@@ -691,23 +658,21 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             return OK
         ca = contacts[i, 0]
         cb = contacts[i, 1]
-        # a contact that is itself moving is treated as stationary during the step
-        # [paper]: the grain is re-seated on its current position first
+        # contacts that started moving no longer carry the grain
         if (ca >= 0 and state[ca] != REST and state[ca] != FIXED) or \
            (cb >= 0 and state[cb] != REST and state[cb] != FIXED):
-            if not reseat(i, st, ca, cb, pos, vel, gconst, length, width, levels, z0, head, nxt, gclass):
-                x = (pos[i, 0], pos[i, 1], pos[i, 2])
-                v = (vel[i, 0], vel[i, 1], vel[i, 2])
-                m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
-                k = 0
-                for j in (ca, cb):
-                    if j >= 0 and (state[j] == REST or state[j] == FIXED):
-                        ids[k] = j
-                        k += 1
-                new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
-                                           par, length, width, h)
-                log_event(events, nev, counts, t, i, st, new, x, -1)
-                continue
+            x = (pos[i, 0], pos[i, 1], pos[i, 2])
+            v = (vel[i, 0], vel[i, 1], vel[i, 2])
+            m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+            k = 0
+            for j in (ca, cb):
+                if j >= 0 and (state[j] == REST or state[j] == FIXED):
+                    ids[k] = j
+                    k += 1
+            new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
+                                       par, length, width, h)
+            log_event(events, nev, counts, t, i, st, new, x, -1)
+            continue
         x0 = (pos[i, 0], pos[i, 1], pos[i, 2])
         v0 = (vel[i, 0], vel[i, 1], vel[i, 2])
         x1, v1 = integrate(i, st, x0, v0, ca, cb, t_left, pos, gconst, par, length, width)
@@ -850,23 +815,6 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         for a in range(3):
             vel[i, a] = vi_new[a]
             vel[m, a] = vm_new[a]
-        if e == 0.0 and closing > 0.0 and st != ROLL2:
-            # pressed onto a moving grain without rebound: i gains it as a contact,
-            # treated as stationary during that contact [paper]
-            k = 0
-            if ca >= 0:
-                ids[k] = ca
-                k += 1
-            ids[k] = m
-            k += 1
-            vi = project_out_of_contacts(vi_new, x, ids, k, pos, length, width)
-            new = choose_moving_motion(i, x, vi, ids, k, m0, pos, gconst, state, contacts, vel, supports, par,
-                                       length, width, h)
-            if new != st:
-                log_event(events, nev, counts, t, i, st, new, x, m)
-            if new == REST:
-                set_moving(i, False, moving, slot, nmov)
-            return
         # rolling grains keep their constraints: drop velocity into their supports
         for g in (i, m):
             sg = state[g]
