@@ -67,8 +67,8 @@ from .options import (
 from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 
 # per-grain constants: columns of ``gconst``
-G_R, G_VOL, G_MASS, G_MADD, G_INERT = range(5)
-N_GCONST = 5
+G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED = range(6)
+N_GCONST = 6
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
@@ -105,11 +105,11 @@ _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 # ------------------------------------------------------------------ forces
 @njit(cache=True)
 def force_on(i, x, v, gconst, par):
-    """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight and drag."""
+    """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight, and drag if exposed."""
     vol = gconst[i, G_VOL]
     w = (par[P_RHO_S] - par[P_RHO]) * vol
     fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
-    if par[P_DRAG_ON] > 0.0:
+    if par[P_DRAG_ON] > 0.0 and gconst[i, G_EXPOSED] > 0.0:
         dx, dy, dz = sphere_drag(par[P_UX] - v[0], -v[1], -v[2], gconst[i, G_R], par[P_RHO], par[P_NU],
                                  int(par[P_DRAG_LAW]), par[P_CD])
         fx += dx
@@ -911,6 +911,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         contacts[i, 1] = ids[b] if b >= 0 else -1
         for s in range(m):
             supports[i, s] = -1
+        gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
         set_moving(i, True, moving, slot, nmov)
         log_event(events, nev, counts, t, i, REST, st, x, -1)
         flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,

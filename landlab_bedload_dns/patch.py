@@ -23,6 +23,7 @@ from . import integrator as kern
 from ._validation import non_negative, positive
 from .bed import GrainBed
 from .cells import CellList
+from .flow import exposed_grains
 from .options import PhysicsOptions
 from .states import FIXED, FREE, REST, ROLL1, ROLL2, STATE_NAMES  # noqa: F401  (doctest)
 
@@ -85,6 +86,10 @@ class Patch:
         self._gconst[:, kern.G_MASS] = mass
         self._gconst[:, kern.G_MADD] = o.added_mass_coefficient * o.rho * vol
         self._gconst[:, kern.G_INERT] = 0.4 * mass
+        # fluid forces act on exposed and moving grains only; buried grains get none
+        moving = np.isin(bed.state, (FREE, ROLL1, ROLL2))
+        self._gconst[:, kern.G_EXPOSED] = (exposed_grains(bed) | moving | ~np.isin(bed.state, (REST, FIXED))
+                                           ).astype(float)
         z = bed.positions[:, 2]
         self._cells = CellList(bed.diameters, bed.length, bed.width, z_top=z.max() + 10 * bed.diameters.max(),
                                z_bottom=0.0)
