@@ -405,6 +405,18 @@ def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, id
     return k
 
 
+@njit(cache=True)
+def come_to_rest(i, ids, k, state, contacts, vel, supports):
+    """Grain ``i`` rests on ``ids[:k]``."""
+    state[i] = REST
+    contacts[i, 0] = -1
+    contacts[i, 1] = -1
+    for a in range(3):
+        vel[i, a] = 0.0
+    for s in range(MAX_SUPPORTS):
+        supports[i, s] = ids[s] if s < k else -1
+
+
 # ------------------------------------------------------------------ state choice
 @njit(cache=True)
 def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
@@ -464,13 +476,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, n_stat, f, forces)
         if st == REST:
-            state[i] = REST
-            contacts[i, 0] = -1
-            contacts[i, 1] = -1
-            for a in range(3):
-                vel[i, a] = 0.0
-            for s in range(MAX_SUPPORTS):
-                supports[i, s] = order[s] if s < n_stat else -1
+            come_to_rest(i, order, n_stat, state, contacts, vel, supports)
             return REST
     f_rest = force_on(i, x, v, gconst, par)
     m_trans = translational_mass(i, gconst)
@@ -751,13 +757,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             # stall in one sub-step means it is jammed, and it rests
             k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
             if stalls > 1:
-                state[i] = REST
-                contacts[i, 0] = -1
-                contacts[i, 1] = -1
-                for a in range(3):
-                    vel[i, a] = 0.0
-                for s in range(MAX_SUPPORTS):
-                    supports[i, s] = ids[s] if s < k else -1
+                come_to_rest(i, ids, k, state, contacts, vel, supports)
                 new = REST
             else:
                 new = choose_moving_motion(i, x, (0.0, 0.0, 0.0), ids, k, m0, pos, gconst, state, contacts, vel,
