@@ -1,0 +1,65 @@
+"""Patch API: options, bad input, the dataset of a run."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.states import FREE
+
+
+def falling_grain():
+    return GrainBed.from_arrays([[0.025, 0.025, 0.5]], [0.005], [False], 0.05, 0.05)
+
+
+def test_dataset_round_trip(tmp_path):
+    res = Patch(falling_grain(), dt=1e-3, seed=3).run(duration=0.05, record_every=10)
+    path = tmp_path / "run.nc"
+    res.to_netcdf(path)
+    ds = xr.open_dataset(path)
+    assert ds["position"].shape == (5, 1, 3)
+    assert ds["q"].attrs["units"] == "m**2/s"
+    assert ds["position"].attrs["units"] == "m"
+    assert ds.attrs["seed"] == 3 and ds.attrs["option_drag_law"] == "dallavalle"
+    assert int(ds["state"][-1, 0]) == FREE
+    # one moving grain: q = V v_x / (L W) = 0 in still water; v_z is negative
+    np.testing.assert_allclose(ds["q"], 0.0, atol=1e-15)
+    assert float(ds["velocity"][-1, 0, 2]) < 0
+    ds.close()
+
+
+def test_flux_of_a_grain_carried_by_a_uniform_stream():
+    """Without gravity a free grain is dragged toward the stream speed: q = V v_x / (L W)."""
+    bed = falling_grain()
+    res = Patch(bed, g=0.0, uniform_flow=0.2, dt=1e-3).run(duration=1.0)
+    v = res.bed.velocities[0, 0]
+    assert 0.15 < v < 0.2
+    vol = np.pi / 6 * 0.005**3
+    assert res.flux_series[-1] == pytest.approx(vol * v / (0.05 * 0.05), rel=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(dt=0.0), "dt"), (dict(dt=-1e-3), "dt"), (dict(mode="spin"), "mode"),
+    (dict(drag_law="stokes"), "drag_law"), (dict(restitution_dry=1.5), "restitution_dry"),
+    (dict(rho_s=900.0), "rho_s"), (dict(substep_fraction=0.0), "substep_fraction"),
+    (dict(shields=-0.1), "shields"), (dict(shields=float("nan")), "shields"),
+])
+def test_bad_options_name_the_parameter(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        Patch(falling_grain(), **kwargs)
+
+
+def test_run_rejects_bad_durations():
+    patch = Patch(falling_grain())
+    for kw, name in ((dict(duration=0.0), "duration"), (dict(duration=1.0, spinup=-1.0), "spinup"),
+                     (dict(duration=1.0, record_every=0), "record_every")):
+        with pytest.raises(ValueError, match=name):
+            patch.run(**kw)
+    assert patch.time == 0.0
+
+
+def test_too_large_a_step_is_refused():
+    bed = falling_grain()
+    bed.velocities[0] = [0.0, 0.0, -5.0]
+    with pytest.raises(RuntimeError, match="dt"):
+        Patch(bed, dt=0.5, max_substeps=10, drag=False).run(duration=1.0)
