@@ -39,6 +39,7 @@ from .contacts import (
     norm,
     quasi_static_motion,
     scale,
+    sphere_project,
     sub,
     tangential_part,
     unit,
@@ -196,12 +197,10 @@ def integrate_roll1(i, x, v, c, big_r, h, gconst, par):
     """
     m_t = roll1_mass(i, gconst, par)
     a0, n0 = _roll1_acc(i, x, v, c, gconst, par, m_t)
-    nh = unit(sub(add_scaled(x, 0.5 * h, v), c))
-    xh = add_scaled(c, big_r, nh)
+    xh, nh = sphere_project(add_scaled(x, 0.5 * h, v), c, big_r)
     vh = transport(add_scaled(v, 0.5 * h, a0), n0, nh)
     ah, _ = _roll1_acc(i, xh, vh, c, gconst, par, m_t)
-    n1 = unit(sub(add_scaled(x, h, vh), c))
-    x1 = add_scaled(c, big_r, n1)
+    x1, n1 = sphere_project(add_scaled(x, h, vh), c, big_r)
     v1 = transport(add_scaled(transport(v, n0, nh), h, ah), nh, n1)
     return x1, tangential_part(v1, n1)
 
@@ -972,15 +971,12 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                 if slot[i] < 0:
                     continue
                 counts[C_GRAIN_SUBSTEPS] += 1
-                was = state[i]
                 code = advance_grain(i, h, t + sub_i * h, pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
                                      dirty, dirty_list, ndirty, counts, fdiag, events, nev, r_max, ids, centres,
                                      rsum)
                 if code != OK:
                     return code, step, i
-                if state[i] == REST and was != REST:
-                    set_moving(i, False, moving, slot, nmov)
         t = t0 + (step + 1) * dt
         q_sum = 0.0
         for q in range(nmov[0]):

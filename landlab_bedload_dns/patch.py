@@ -87,9 +87,8 @@ class Patch:
         self._gconst[:, kern.G_MADD] = o.added_mass_coefficient * o.rho * vol
         self._gconst[:, kern.G_INERT] = 0.4 * mass
         # fluid forces act on exposed and moving grains only; buried grains get none
-        moving = np.isin(bed.state, (FREE, ROLL1, ROLL2))
-        self._gconst[:, kern.G_EXPOSED] = (exposed_grains(bed) | moving | ~np.isin(bed.state, (REST, FIXED))
-                                           ).astype(float)
+        moving = ~np.isin(bed.state, (REST, FIXED))
+        self._gconst[:, kern.G_EXPOSED] = (exposed_grains(bed) | moving).astype(float)
         z = bed.positions[:, 2]
         self._cells = CellList(bed.diameters, bed.length, bed.width, z_top=z.max() + 10 * bed.diameters.max(),
                                z_bottom=0.0)
