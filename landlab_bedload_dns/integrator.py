@@ -103,6 +103,13 @@ _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 
 
+# ------------------------------------------------------------------ states
+@njit(cache=True)
+def is_stationary(s):
+    """REST or FIXED: a grain that can carry others."""
+    return s == REST or s == FIXED
+
+
 # ------------------------------------------------------------------ forces
 @njit(cache=True)
 def force_on(i, x, v, gconst, par):
@@ -391,7 +398,7 @@ def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, id
     k = 0
     for q in range(ncand):
         j = cand[q]
-        if j == i or (state[j] != REST and state[j] != FIXED):
+        if j == i or not is_stationary(state[j]):
             continue
         c = image_near(j, x, pos, length, width)
         big_r = r + gconst[j, G_R]
@@ -455,12 +462,12 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
     order = np.empty(max(k, 1), dtype=np.int64)
     n_stat = 0
     for q in range(k):
-        if state[ids[q]] == REST or state[ids[q]] == FIXED:
+        if is_stationary(state[ids[q]]):
             order[n_stat] = ids[q]
             n_stat += 1
     n_all = n_stat
     for q in range(k):
-        if not (state[ids[q]] == REST or state[ids[q]] == FIXED):
+        if not is_stationary(state[ids[q]]):
             order[n_all] = ids[q]
             n_all += 1
     if n_stat >= 3:
@@ -652,8 +659,7 @@ def stokes_number(vn, i, gconst, par):
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit(cache=True)
 def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
-                  head, nxt, gclass, cand, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag,
-                  events, nev, r_max, ids, centres, rsum):
+                  head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum):
     """Move grain ``i`` through one sub-step of length ``h``, resolving events on the way."""
     t_left = h
     stalls = 0
@@ -664,14 +670,14 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
         ca = contacts[i, 0]
         cb = contacts[i, 1]
         # contacts that started moving no longer carry the grain
-        if (ca >= 0 and state[ca] != REST and state[ca] != FIXED) or \
-           (cb >= 0 and state[cb] != REST and state[cb] != FIXED):
+        if (ca >= 0 and not is_stationary(state[ca])) or \
+           (cb >= 0 and not is_stationary(state[cb])):
             x = (pos[i, 0], pos[i, 1], pos[i, 2])
             v = (vel[i, 0], vel[i, 1], vel[i, 2])
             m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
             k = 0
             for j in (ca, cb):
-                if j >= 0 and (state[j] == REST or state[j] == FIXED):
+                if j >= 0 and is_stationary(state[j]):
                     ids[k] = j
                     k += 1
             new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
@@ -777,7 +783,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts, supports,
                            gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events, nev,
                            ids, centres, rsum)
-        if state[i] == REST or state[i] == FIXED:
+        if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)
             return OK
     counts[C_STALLED] += 1
@@ -892,7 +898,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
             j = supports[i, s]
             if j < 0:
                 break
-            if state[j] == REST or state[j] == FIXED:
+            if is_stationary(state[j]):
                 c = image_near(j, x, pos, length, width)
                 ids[k] = j
                 for a in range(3):
@@ -973,8 +979,7 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                 counts[C_GRAIN_SUBSTEPS] += 1
                 code = advance_grain(i, h, t + sub_i * h, pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
-                                     dirty, dirty_list, ndirty, counts, fdiag, events, nev, r_max, ids, centres,
-                                     rsum)
+                                     counts, fdiag, events, nev, ids, centres, rsum)
                 if code != OK:
                     return code, step, i
         t = t0 + (step + 1) * dt

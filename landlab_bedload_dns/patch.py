@@ -30,7 +30,7 @@ from .states import FIXED, FREE, REST, ROLL1, ROLL2, STATE_NAMES  # noqa: F401  
 #: Default time step (s), pending the run-time against error benchmark.
 DEFAULT_DT = 1.0e-3
 _EVENT_LOG = 20000
-_STATE_ORDER = ("FIXED", "REST", "ROLL1", "ROLL2", "FREE")
+_STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 
 
 class Patch:
