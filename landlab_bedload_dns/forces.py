@@ -1,26 +1,52 @@
-"""Fluid forces on a grain (numba): drag laws and the drag of a sphere.
+"""Fluid forces on a grain (numba; PHYSICS.md §3.4).
 
-Drag laws are small named strategies selected by a code (PHYSICS.md §3.4):
+Drag laws are small named strategies selected by a code:
 
-=================  ====  ==========================================
-``drag_law``       code  ``C_D(Re)``
-=================  ====  ==========================================
-``"dallavalle"``   0     ``0.44 + 24.4 / Re`` (YADE HydroForceEngine)
-``"schiller_naumann"`` 1 ``24 / Re (1 + 0.15 Re**0.687)``
-``"constant"``     2     ``drag_coefficient`` (0.76: spheres in a bed)
-=================  ====  ==========================================
+=======================  ====  ==========================================
+``drag_law``             code  ``C_D(Re)``
+=======================  ====  ==========================================
+``"dallavalle"``         0     ``0.44 + 24.4 / Re`` (YADE HydroForceEngine)
+``"schiller_naumann"``   1     ``24 / Re (1 + 0.15 Re**0.687)``
+``"constant"``           2     ``drag_coefficient`` (0.76: spheres in a bed)
+=======================  ====  ==========================================
+
+The drag is the quadratic law integrated over the exposed height of the grain,
+``F = 1/2 rho C_D \\int |u_rel| u_rel 2 sqrt(r**2 - (z - z_i)**2) dz`` with
+``u_rel(z) = (U_r(z) - v_x, -v_y, -v_z)``, from ``max(z_i - r, z_d + z0)`` to
+``z_i + r`` [choice].  Its streamwise part is PHYSICS.md §3.4's
+``F_x = 1/2 rho C_D \\int |U_r - v_x| (U_r - v_x) w dz`` when the grain moves
+only streamwise; across and up it gives ``-1/2 rho C_D A_exp |v| v`` in still
+water, where the split form ``|v_perp| v_perp`` would under-damp oblique motion.
+With ``z = z_i + r sin(theta)`` the chord weight becomes ``2 r**2 cos(theta)**2``, smooth in ``theta``; four
+Gauss-Legendre points in ``theta``, with the weights normalised so that they
+give the exposed area ``A_exp`` exactly, carry the integral (exact for uniform
+flow).  With ``centre_only`` (YADE's HydroForceEngine) the velocity at the
+grain centre stands for the whole profile.
+``C_D`` is taken at the Reynolds number of the rms relative speed over the
+exposed area, ``sqrt(<|u_rel|**2>)`` [choice]: it is
+``|U - v|`` in a uniform stream, and stays finite for a grain whose centre lies
+below the datum (where ``U_r(z_i) - v_x`` of PHYSICS.md §3.4 is zero and
+``C_D`` would diverge).
 
 Examples
 --------
 >>> round(drag_coefficient(100.0, DRAG_LAWS["dallavalle"], 0.0), 3)
 0.684
+>>> round(exposed_area(0.0, 1.0, 0.0), 6)      # a unit sphere with its lower half hidden: pi / 2
+1.570796
 """
 
 import math
 
+import numpy as np
 from numba import njit
 
+from .flow import FLOW_UNIFORM, profile_velocity, shelter_at
+
 DRAG_LAWS = {"dallavalle": 0, "schiller_naumann": 1, "constant": 2}
+
+_GL_X = np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526])
+_GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538])
 
 
 @njit(cache=True)
@@ -35,14 +61,102 @@ def drag_coefficient(re, law, constant):
 
 
 @njit(cache=True)
-def sphere_drag(ux, uy, uz, radius, rho, nu, law, constant):
-    """Drag force on a sphere of ``radius`` in fluid moving at ``u`` relative to it.
+def _theta_low(zc, r, z_bed):
+    s = (z_bed - zc) / r
+    if s <= -1.0:
+        return -0.5 * math.pi
+    if s >= 1.0:
+        return 0.5 * math.pi
+    return math.asin(s)
 
-    ``F = 1/2 rho C_D(Re) pi r**2 |u| u`` with ``Re = |u| D / nu``.
+
+@njit(cache=True)
+def exposed_area(zc, r, z_bed):
+    """Frontal area (m**2) of a sphere of radius ``r`` at ``zc`` above height ``z_bed``."""
+    t = _theta_low(zc, r, z_bed)
+    return r * r * (0.5 * math.pi - t - math.sin(t) * math.cos(t))
+
+
+@njit(cache=True)
+def _lift(zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho, cl, area):
+    """``1/2 rho C_L A [(U_top - v_x)**2 - (U_bot - v_x)**2]`` (Wiberg & Smith 1985)."""
+    u_top = factor * profile_velocity(zc + r, kind, u_uniform, u_star, z_d, z0) * shelter_at(zc + r, row, off, nterm)
+    u_bot = factor * profile_velocity(z_bed, kind, u_uniform, u_star, z_d, z0) * shelter_at(z_bed, row, off, nterm)
+    return 0.5 * rho * cl * area * ((u_top - vx) ** 2 - (u_bot - vx) ** 2)
+
+
+@njit(cache=True)
+def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho, nu, law,
+                cd_const, centre_only, lift_coefficient):
+    """Drag (and lift if ``lift_coefficient > 0``) on a grain at height ``zc`` moving at ``v``.
+
+    ``factor`` is the turbulent multiplier ``1 + A f``; the sheltering terms
+    are ``row[off:off + 3 nterm]`` (see :mod:`~landlab_bedload_dns.flow`).
+    ``kind`` selects the uniform stream ``u_uniform`` (whole grain exposed) or
+    the log law with friction velocity ``u_star`` over datum ``z_d``.
     """
-    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if speed == 0.0:
+    z_bed = zc - r if kind == FLOW_UNIFORM else max(zc - r, z_d + z0)
+    t_lo = _theta_low(zc, r, z_bed)
+    if t_lo >= 0.5 * math.pi:
         return 0.0, 0.0, 0.0
-    cd = drag_coefficient(speed * 2.0 * radius / nu, law, constant)
-    k = 0.5 * rho * cd * math.pi * radius * radius * speed
-    return k * ux, k * uy, k * uz
+    area = r * r * (0.5 * math.pi - t_lo - math.sin(t_lo) * math.cos(t_lo))
+    vp2 = vy * vy + vz * vz
+    mid = 0.5 * (0.5 * math.pi + t_lo)
+    span = 0.5 * (0.5 * math.pi - t_lo)
+    n_nodes = 1 if centre_only else 4
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    sq = 0.0
+    wsum = 0.0
+    for k in range(n_nodes):
+        if centre_only:
+            z = zc
+            w = 1.0
+        else:
+            th = mid + span * _GL_X[k]
+            c = math.cos(th)
+            w = _GL_W[k] * c * c
+            z = zc + r * math.sin(th)
+        u = 0.0
+        if z >= z_bed:
+            u = factor * profile_velocity(z, kind, u_uniform, u_star, z_d, z0) * shelter_at(z, row, off, nterm)
+        rel = u - vx
+        mag = math.sqrt(rel * rel + vp2)
+        ax += w * mag * rel
+        ay -= w * mag * vy
+        az -= w * mag * vz
+        sq += w * mag * mag
+        wsum += w
+    cd = drag_coefficient(math.sqrt(sq / wsum) * 2.0 * r / nu, law, cd_const)
+    k_d = 0.5 * rho * cd * area / wsum
+    fz = k_d * az
+    if lift_coefficient > 0.0:
+        fz += _lift(zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho,
+                    lift_coefficient, area)
+    return k_d * ax, k_d * ay, fz
+
+
+@njit(cache=True)
+def exposure_factor(zc, r, u_star, z_d, z0, row, off, nterm):
+    """``(U_r / U_0)**2 = int U_r**2 w dz / int U_0**2 w dz`` over the exposed height (§3.3).
+
+    NaN for a grain with no exposed height.
+    """
+    z_bed = max(zc - r, z_d + z0)
+    t_lo = _theta_low(zc, r, z_bed)
+    if t_lo >= 0.5 * math.pi:
+        return math.nan
+    mid = 0.5 * (0.5 * math.pi + t_lo)
+    span = 0.5 * (0.5 * math.pi - t_lo)
+    num = 0.0
+    den = 0.0
+    for k in range(4):
+        th = mid + span * _GL_X[k]
+        c = math.cos(th)
+        z = zc + r * math.sin(th)
+        u0 = profile_velocity(z, 1, 0.0, u_star, z_d, z0)
+        s = shelter_at(z, row, off, nterm)
+        num += _GL_W[k] * c * c * (u0 * s) ** 2
+        den += _GL_W[k] * c * c * u0 * u0
+    return num / den if den > 0.0 else math.nan

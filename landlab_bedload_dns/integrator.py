@@ -44,42 +44,61 @@ from .contacts import (
     tangential_part,
     unit,
 )
-from .forces import sphere_drag
+from .flow import FLOW_LOG_LAW, SHELTER_TERMS, shelter_terms
+from .forces import fluid_force
 from .options import (
+    P_AMP,
     P_CD,
+    P_CENTRE,
+    P_CL,
     P_CM,
+    P_DECAY,
     P_DRAG_LAW,
     P_DRAG_ON,
     P_E_CONST,
     P_E_DRY,
+    P_ETA_S,
+    P_FL_DT,
+    P_FL_T0,
+    P_FLOW_KIND,
     P_GX,
     P_GY,
     P_GZ,
+    P_INV_UC,
     P_MAX_SUBSTEPS,
     P_MODE,
     P_NU,
+    P_REACH,
     P_REST_MODEL,
     P_RHO,
     P_RHO_S,
+    P_S0,
+    P_SHELTER,
     P_ST_C,
     P_SUBSTEP,
+    P_USTAR,
     P_UX,
+    P_Z0,
+    P_ZD,
 )
 from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 
-# per-grain constants: columns of ``gconst``
-G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED = range(6)
-N_GCONST = 6
+# per-grain parameters: columns of ``gconst``.  Besides the constants (radius,
+# volume, mass, added mass, rotational inertia) they hold the grain's forcing:
+# exposed or not, the turbulent factor 1 + A f of this step, the range of
+# factors a resting grain was shown to withstand, and its sheltering terms.
+G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_NSHEL, G_SHEL = range(11)
+N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
- C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED) = range(11)
-N_COUNTS = 11
+ C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED) = range(12)
+N_COUNTS = 12
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
-               "stalled_substeps", "events_not_logged")
+               "stalled_substeps", "events_not_logged", "settled")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -101,6 +120,7 @@ _BISECT_ITERS = 48
 _MAX_EVENTS = 16
 _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
+_SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 
 
 # ------------------------------------------------------------------ states
@@ -118,8 +138,10 @@ def force_on(i, x, v, gconst, par):
     w = (par[P_RHO_S] - par[P_RHO]) * vol
     fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
     if par[P_DRAG_ON] > 0.0 and gconst[i, G_EXPOSED] > 0.0:
-        dx, dy, dz = sphere_drag(par[P_UX] - v[0], -v[1], -v[2], gconst[i, G_R], par[P_RHO], par[P_NU],
-                                 int(par[P_DRAG_LAW]), par[P_CD])
+        dx, dy, dz = fluid_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR], int(par[P_FLOW_KIND]),
+                                 par[P_UX], par[P_USTAR], par[P_ZD], par[P_Z0], gconst[i], G_SHEL,
+                                 int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU], int(par[P_DRAG_LAW]), par[P_CD],
+                                 par[P_CENTRE] > 0.0, par[P_CL])
         fx += dx
         fy += dy
         fz += dz
@@ -324,6 +346,91 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
     return 0, -1, worst
 
 
+@njit(cache=True)
+def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width):
+    """Signed distance to event ``code`` (with ``partner``): >= 0 before it, < 0 past it.
+
+    Impact and floor: the relative gap plus the overlap tolerance; contact
+    loss: the normal force (N) of the contact(s) that lose it.
+    """
+    r = gconst[i, G_R]
+    if code == _IMPACT:
+        c = image_near(partner, x, pos, length, width)
+        return (norm(sub(x, c)) - r - gconst[partner, G_R]) / r + _OVERLAP_EPS
+    if code == _FLOOR:
+        return (x[2] - r) / r + _OVERLAP_EPS
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        return roll1_normal_force(i, x, v, c, r + gconst[ca, G_R], gconst, par)
+    c1 = image_near(ca, x, pos, length, width)
+    c2 = image_near(cb, x, pos, length, width)
+    n1, n2 = roll2_normal_forces(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], gconst, par)
+    if partner == 0:
+        return n1
+    if partner == 1:
+        return n2
+    return max(n1, n2)
+
+
+@njit(cache=True)
+def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
+                 width):
+    """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
+
+    The event at the full step is bracketed in ``[0, 1]`` and narrowed by
+    false position with the Illinois rule on :func:`event_value`; whenever a
+    trial point shows another event, that one becomes the target (it comes
+    first).  Stops when the grain at ``lo`` is within ``2 * 1e-9`` of its
+    radius of the contact (1e-9 of its weight for a contact loss), or when
+    the bracket is below ``2**-48`` of the step.  Returns
+    ``(lo, hi, x_lo, v_lo, min_gap_lo, code, partner)``.
+    """
+    lo = 0.0
+    hi = 1.0
+    xl, vl = x0, v0
+    gap_lo = 1.0
+    f_lo = event_value(i, st, x0, v0, ca, cb, code, partner, pos, gconst, par, length, width)
+    f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width)
+    g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
+    weight = (par[P_RHO_S] - par[P_RHO]) * gconst[i, G_VOL] * g_mag + 1e-300
+    side = 0
+    width_min = 0.5**_BISECT_ITERS
+    for _it in range(4 * _BISECT_ITERS):
+        if hi - lo <= width_min:
+            break
+        tol = 2.0 * _OVERLAP_EPS if code != _LOSS else 1e-9 * weight
+        if lo > 0.0 and f_lo <= tol:
+            break
+        if f_lo > 0.0 and f_hi < 0.0:
+            s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+            if not (lo < s < hi):
+                s = 0.5 * (lo + hi)
+        else:
+            s = 0.5 * (lo + hi)
+        xm, vm = integrate(i, st, x0, v0, ca, cb, s * t_left, pos, gconst, par, length, width)
+        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        if c_m == 0:
+            lo = s
+            xl, vl = xm, vm
+            gap_lo = g_m
+            f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width)
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            hi = s
+            if c_m != code or p_m != partner:
+                code, partner = c_m, p_m
+                f_lo = event_value(i, st, xl, vl, ca, cb, code, partner, pos, gconst, par, length, width)
+                side = 0
+            elif side == 1:
+                f_lo *= 0.5
+            else:
+                side = 1
+            f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width)
+    return lo, hi, xl, vl, gap_lo, code, partner
+
+
 # ------------------------------------------------------------------ bookkeeping
 @njit(cache=True)
 def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
@@ -371,6 +478,40 @@ def set_moving(i, on, moving, slot, nmov):
 
 
 @njit(cache=True)
+def mark_dirty(j, dirty, dirty_list, ndirty):
+    """Queue REST grain ``j`` for a REST test at the next step."""
+    if not dirty[j]:
+        dirty[j] = True
+        dirty_list[ndirty[0]] = j
+        ndirty[0] += 1
+
+
+@njit(cache=True)
+def forget_tested_range(i, gconst):
+    """The forcing of grain ``i`` changed: no turbulent factor is known to hold it."""
+    gconst[i, G_F_LO] = math.inf
+    gconst[i, G_F_HI] = -math.inf
+
+
+@njit(cache=True)
+def widen_tested_range(i, gconst, par):
+    """Grain ``i`` passed the REST test at its current factor.
+
+    Without lift the fluid force at rest is ``W + D(f) e_x`` with ``D``
+    increasing in the factor ``f``, and the forces the supports can balance
+    form a convex set, so every factor between two that passed passes too.
+    With lift the force leaves that line and only the tested factor is known.
+    """
+    f = gconst[i, G_FACTOR]
+    if par[P_CL] > 0.0:
+        gconst[i, G_F_LO] = f
+        gconst[i, G_F_HI] = f
+    else:
+        gconst[i, G_F_LO] = min(gconst[i, G_F_LO], f)
+        gconst[i, G_F_HI] = max(gconst[i, G_F_HI], f)
+
+
+@njit(cache=True)
 def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
                     buf, length, width, r_max):
     """Flag for re-testing every REST grain that leans on grain ``i``."""
@@ -379,26 +520,29 @@ def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, 
     n = cell_query(levels, z0, head, nxt, p[0], p[1], reach, p[2] - reach, p[2] + reach, buf)
     for q in range(n):
         j = buf[q]
-        if state[j] != REST or dirty[j]:
+        if state[j] != REST:
             continue
         for s in range(supports.shape[1]):
             if supports[j, s] < 0:
                 break
             if supports[j, s] == i:
-                dirty[j] = True
-                dirty_list[ndirty[0]] = j
-                ndirty[0] += 1
+                forget_tested_range(j, gconst)
+                mark_dirty(j, dirty, dirty_list, ndirty)
                 break
 
 
 @njit(cache=True)
-def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum):
-    """Stationary (REST or FIXED) grains touching grain ``i`` at ``x``."""
+def touching_carriers(i, x, cand, ncand, pos, gconst, state, also, length, width, ids, centres, rsum):
+    """Grains touching grain ``i`` at ``x`` that may carry it: stationary ones, and those flagged in ``also``.
+
+    ``also`` is a per-grain mask, or empty for stationary grains only.
+    """
     r = gconst[i, G_R]
     k = 0
+    n_also = also.shape[0]
     for q in range(ncand):
         j = cand[q]
-        if j == i or not is_stationary(state[j]):
+        if j == i or not (is_stationary(state[j]) or (j < n_also and also[j])):
             continue
         c = image_near(j, x, pos, length, width)
         big_r = r + gconst[j, G_R]
@@ -412,8 +556,17 @@ def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, id
 
 
 @njit(cache=True)
-def come_to_rest(i, ids, k, state, contacts, vel, supports):
-    """Grain ``i`` rests on ``ids[:k]``."""
+def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum):
+    """Stationary (REST or FIXED) grains touching grain ``i`` at ``x``."""
+    return touching_carriers(i, x, cand, ncand, pos, gconst, state, np.zeros(0, dtype=np.bool_), length, width,
+                             ids, centres, rsum)
+
+
+@njit(cache=True)
+def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
+    """Grain ``i`` rests on ``ids[:k]`` (the REST test passed at this step's factor)."""
+    forget_tested_range(i, gconst)
+    widen_tested_range(i, gconst, par)
     state[i] = REST
     contacts[i, 0] = -1
     contacts[i, 1] = -1
@@ -482,7 +635,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, n_stat, f, forces)
         if st == REST:
-            come_to_rest(i, order, n_stat, state, contacts, vel, supports)
+            come_to_rest(i, order, n_stat, state, contacts, vel, supports, gconst, par)
             return REST
     f_rest = force_on(i, x, v, gconst, par)
     m_trans = translational_mass(i, gconst)
@@ -707,25 +860,15 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
         lo = 0.0
         hi = 1.0
         xl, vl = x0, v0
-        # an event already at the smallest fraction the bisection resolves needs no bisection
+        # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
         xm, vm = integrate(i, st, x0, v0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
         c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
-        n_iter = _BISECT_ITERS
         if c_m != 0:
             code, partner = c_m, p_m
-            n_iter = 0
-        for _it in range(n_iter):
-            mid = 0.5 * (lo + hi)
-            xm, vm = integrate(i, st, x0, v0, ca, cb, mid * t_left, pos, gconst, par, length, width)
-            c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
-            if c_m == 0:
-                lo = mid
-                xl, vl = xm, vm
-                gap = g_m
-            else:
-                hi = mid
-                code, partner = c_m, p_m
+        else:
+            lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left,
+                                                              cand, ncand, pos, gconst, par, length, width)
         if lo == 0.0:
             counts[C_STALLED] += 1
             stalls += 1
@@ -762,7 +905,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             # stall in one sub-step means it is jammed, and it rests
             k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
             if stalls > 1:
-                come_to_rest(i, ids, k, state, contacts, vel, supports)
+                come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par)
                 new = REST
             else:
                 new = choose_moving_motion(i, x, (0.0, 0.0, 0.0), ids, k, m0, pos, gconst, state, contacts, vel,
@@ -910,6 +1053,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         if st == REST or st < 0:
             for s in range(m):
                 supports[i, s] = ids[s] if s < k else -1
+            widen_tested_range(i, gconst, par)
             continue
         state[i] = st
         contacts[i, 0] = ids[a] if a >= 0 else -1
@@ -929,6 +1073,156 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
     ndirty[0] = k
 
 
+# ------------------------------------------------------------------ forcing
+@njit(cache=True)
+def turbulence_at(t, fluct, par):
+    """Normalised fluctuation ``f`` at time ``t`` from the record on its grid."""
+    u = (t - par[P_FL_T0]) / par[P_FL_DT]
+    m = fluct.shape[0]
+    k = int(min(max(math.floor(u), 0.0), m - 2.0))
+    w = min(max(u - k, 0.0), 1.0)
+    return (1.0 - w) * fluct[k] + w * fluct[k + 1]
+
+
+@njit(cache=True)
+def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty):
+    """Set ``1 + A f(t - x / Uc)`` on every exposed grain; queue resting grains it may move.
+
+    A REST grain is re-tested only when its factor leaves the range it was
+    already shown to withstand (see :func:`widen_tested_range`).
+    """
+    amp = par[P_AMP]
+    inv_uc = par[P_INV_UC]
+    f_uniform = 1.0 + amp * turbulence_at(t, fluct, par)
+    for i in range(pos.shape[0]):
+        if state[i] == FIXED or gconst[i, G_EXPOSED] == 0.0:
+            continue
+        f = f_uniform if inv_uc == 0.0 else 1.0 + amp * turbulence_at(t - pos[i, 0] * inv_uc, fluct, par)
+        gconst[i, G_FACTOR] = f
+        if state[i] == REST and not (gconst[i, G_F_LO] <= f <= gconst[i, G_F_HI]):
+            mark_dirty(i, dirty, dirty_list, ndirty)
+
+
+@njit(cache=True)
+def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, r_max, row, off):
+    """Sheltering terms of grain ``i`` into ``row[off:]``; returns their number."""
+    r = gconst[i, G_R]
+    z_lo = max(pos[i, 2] - r, par[P_ZD] + par[P_Z0])
+    return shelter_terms(i, pos, gconst[:, G_R], state, length, width, levels, z0, head, nxt, buf, z_lo,
+                         par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], r_max, row, off, SHELTER_TERMS)
+
+
+@njit(cache=True)
+def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width, levels, z0, head, nxt, r_max,
+                    dirty, dirty_list, ndirty):
+    """Bring the exposure and sheltering of stationary grains up to date.
+
+    REST grains whose forcing changed (exposure, sheltering, or the datum when
+    ``datum_moved``) forget their tested range and are queued for a REST test.
+    Returns the number queued.
+    """
+    n = pos.shape[0]
+    buf = np.empty(n, dtype=np.int64)
+    tmp = np.empty(3 * SHELTER_TERMS)
+    sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
+    queued = 0
+    for i in range(n):
+        if not is_stationary(state[i]):
+            continue
+        changed = datum_moved
+        e = 1.0 if exposed[i] else 0.0
+        if e != gconst[i, G_EXPOSED]:
+            gconst[i, G_EXPOSED] = e
+            changed = True
+        if state[i] == REST and e > 0.0 and sheltered:
+            k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, r_max, tmp, 0)
+            if k != int(gconst[i, G_NSHEL]):
+                changed = True
+            else:
+                for a in range(3 * k):
+                    if tmp[a] != gconst[i, G_SHEL + a]:
+                        changed = True
+                        break
+            gconst[i, G_NSHEL] = k
+            for a in range(3 * k):
+                gconst[i, G_SHEL + a] = tmp[a]
+        if changed and state[i] == REST:
+            forget_tested_range(i, gconst)
+            if not dirty[i]:
+                queued += 1
+            mark_dirty(i, dirty, dirty_list, ndirty)
+    return queued
+
+
+@njit(cache=True)
+def _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt, cand, ids, centres, rsum, forces):
+    """Number of carriers of slow grain ``i`` if they hold it at rest, else 0."""
+    r = gconst[i, G_R]
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    reach = r * (1.0 + 2.0 * _TOUCH_TOL)
+    ncand = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+    k = touching_carriers(i, x, cand, ncand, pos, gconst, state, slow, length, width, ids, centres, rsum)
+    if k < 3:
+        return 0
+    f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+    st, _, _ = quasi_static_motion(x, centres, rsum, k, f, forces)
+    return k if st == REST else 0
+
+
+@njit(cache=True)
+def settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
+                       cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum):
+    """Bring to rest the slow grains that their touching neighbours hold.
+
+    A moving grain slower than ``1e-3 sqrt(g D)`` is *slow*.  Events only see
+    contacts a grain runs into, and moving grains exchange impulses but carry
+    no load, so a pile of slow grains pressed against each other (or a slow
+    grain creeping while it touches a third stationary grain) would jiggle on
+    without end.  Slow grains are frozen together: every slow grain whose
+    stationary and slow neighbours pass its REST test, after removing, until
+    none is left to remove, those that fail, comes to rest on them.  Their
+    kinetic energy is below 1e-6 of ``W D``, so stopping them changes nothing
+    measurable; the REST test of each grain is the model's usual one-grain
+    test [choice].
+    """
+    g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
+    forces = np.empty(ids.shape[0])
+    n_slow = 0
+    for q in range(nmov[0]):
+        i = moving[q]
+        v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
+        if v2 <= _SETTLE_SPEED**2 * 2.0 * gconst[i, G_R] * g_mag:
+            slow[i] = True
+            n_slow += 1
+    if n_slow == 0:
+        return
+    changed = True
+    while changed:
+        changed = False
+        for q in range(nmov[0]):
+            i = moving[q]
+            if slow[i] and _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt, cand, ids,
+                                 centres, rsum, forces) == 0:
+                slow[i] = False
+                changed = True
+    q = 0
+    while q < nmov[0]:
+        i = moving[q]
+        q += 1
+        if not slow[i]:
+            continue
+        k = _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt, cand, ids, centres, rsum,
+                  forces)
+        slow[i] = False
+        old = state[i]
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par)
+        set_moving(i, False, moving, slot, nmov)
+        q -= 1                       # the last moving grain took this slot
+        counts[C_SETTLED] += 1
+        log_event(events, nev, counts, t, i, old, REST, x, -1)
+
+
 @njit(cache=True)
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
@@ -943,10 +1237,18 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 
 @njit(cache=True)
-def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
-              head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
-              flux, d_min, r_max):
-    """Advance the patch ``n_steps`` steps of ``dt``; ``flux[k]`` gets q after step k.
+def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
+              z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
+              series, fraction, d_min, r_max):
+    """Advance the patch ``n_steps`` steps of ``dt``.
+
+    After step k, ``series[k]`` holds the flux ``q = sum V_i v_x,i / (L W)``
+    (m**2/s), the number of moving grains, the sum of their ``v_x`` (m/s) and,
+    from column 3 on, ``q`` of each size fraction (``fraction[i]`` the
+    fraction of grain ``i``).
+
+    ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
+    (read only when the amplitude ``par[P_AMP]`` is not zero).
 
     Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
     velocity became non-finite) or TOO_MANY_SUBSTEPS.
@@ -955,12 +1257,21 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
     buf = np.empty(n, dtype=np.int64)
     cand = np.empty(n, dtype=np.int64)
     work = np.empty(n, dtype=np.int64)
+    slow = np.zeros(n, dtype=np.bool_)
     ids = np.empty(MAX_SUPPORTS, dtype=np.int64)
     centres = np.empty((MAX_SUPPORTS, 3))
     rsum = np.empty(MAX_SUPPORTS)
     area = length * width
+    sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     t = t0
     for step in range(n_steps):
+        if par[P_AMP] != 0.0:
+            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
+        if sheltered:
+            for q in range(nmov[0]):
+                i = moving[q]
+                gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
+                                                     nxt, buf, r_max, gconst[i], G_SHEL)
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
@@ -983,9 +1294,19 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                 if code != OK:
                     return code, step, i
         t = t0 + (step + 1) * dt
+        settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
+                           cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)
         q_sum = 0.0
+        v_sum = 0.0
+        for c in range(3, series.shape[1]):
+            series[step, c] = 0.0
         for q in range(nmov[0]):
             i = moving[q]
-            q_sum += gconst[i, G_VOL] * vel[i, 0]
-        flux[step] = q_sum / area
+            qi = gconst[i, G_VOL] * vel[i, 0] / area
+            q_sum += qi
+            v_sum += vel[i, 0]
+            series[step, 3 + fraction[i]] += qi
+        series[step, 0] = q_sum
+        series[step, 1] = nmov[0]
+        series[step, 2] = v_sum
     return OK, n_steps, -1

@@ -21,15 +21,20 @@ import math
 import numpy as np
 
 from ._validation import finite, non_negative, one_of, positive
+from .flow import DATUM_OFFSET, KS_OVER_D50
 from .forces import DRAG_LAWS
 
 RESTITUTION_MODELS = {"stokes": 0, "constant": 1}
+DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
- P_E_DRY, P_E_CONST, P_ST_C, P_SUBSTEP, P_UX, P_MAX_SUBSTEPS) = range(18)
-N_PARAMS = 18
+ P_E_DRY, P_E_CONST, P_ST_C, P_SUBSTEP, P_UX, P_MAX_SUBSTEPS, P_CENTRE, P_CL, P_SHELTER, P_S0, P_ETA_S,
+ P_DECAY, P_REACH, P_INV_UC) = range(26)
+# the flow's state, written by the Patch: kind, u*, datum, z0, amplitude, turbulence grid
+(P_FLOW_KIND, P_USTAR, P_ZD, P_Z0, P_AMP, P_FL_T0, P_FL_DT) = range(26, 33)
+N_PARAMS = 33
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +60,27 @@ class PhysicsOptions:
     drag_law : {"dallavalle", "schiller_naumann", "constant"}
     drag_coefficient : float
         ``C_D`` of the constant law.
+    drag_evaluation : {"profile", "centre"}
+        Drag integrated over the exposed height (default) or from the velocity
+        at the grain centre times the exposed area (YADE's HydroForceEngine).
+    lift : bool
+        Lift ``1/2 rho C_L A [(U_top - v_x)**2 - (U_bot - v_x)**2]``; off by default.
+    lift_coefficient : float
+        ``C_L`` (0.2, Wiberg & Smith 1985).
+    datum_offset : float
+        Depth of the log-law datum below the mean crest, in D50 [calibrated].
+    ks_over_d50 : float
+        Roughness height ``ks`` in D50; ``z0 = ks / 30``.
+    shelter : bool
+        Sheltering by upstream protruding grains (§3.3).
+    shelter_s0, shelter_eta, shelter_decay, shelter_reach : float
+        ``s0``, ``eta_s``, ``lambda`` and ``L_s`` of §3.3 [calibrated].
+    advection_velocity : float
+        ``Uc`` (m/s) of frozen turbulence; ``inf`` (default) applies the record
+        uniformly over the patch.
+    flow_update_steps : int
+        Steps between updates of the datum, the exposure and the sheltering of
+        resting grains (moving grains update their sheltering every step).
     uniform_flow : float
         Streamwise velocity (m/s) of a uniform flow acting on every moving
         grain (issue 3's scene; 0: still water).
@@ -79,6 +105,18 @@ class PhysicsOptions:
     drag: bool = True
     drag_law: str = "dallavalle"
     drag_coefficient: float = 0.76
+    drag_evaluation: str = "profile"
+    lift: bool = False
+    lift_coefficient: float = 0.2
+    datum_offset: float = DATUM_OFFSET
+    ks_over_d50: float = KS_OVER_D50
+    shelter: bool = True
+    shelter_s0: float = 0.0
+    shelter_eta: float = 0.5
+    shelter_decay: float = 2.0
+    shelter_reach: float = 5.0
+    advection_velocity: float = math.inf
+    flow_update_steps: int = 10
     uniform_flow: float = 0.0
     restitution: str = "stokes"
     restitution_dry: float = 0.8
@@ -99,10 +137,25 @@ class PhysicsOptions:
             raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
         one_of("mode", self.mode, MODES)
         non_negative("added_mass_coefficient", self.added_mass_coefficient)
-        if not isinstance(self.drag, (bool, np.bool_)):
-            raise ValueError(f"drag must be True or False, got {self.drag!r}")
+        for name in ("drag", "lift", "shelter"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         one_of("drag_law", self.drag_law, DRAG_LAWS)
         positive("drag_coefficient", self.drag_coefficient)
+        one_of("drag_evaluation", self.drag_evaluation, DRAG_EVALUATIONS)
+        non_negative("lift_coefficient", self.lift_coefficient)
+        finite("datum_offset", self.datum_offset)
+        positive("ks_over_d50", self.ks_over_d50)
+        s0 = non_negative("shelter_s0", self.shelter_s0)
+        if s0 > 1.0:
+            raise ValueError(f"shelter_s0 must lie in [0, 1], got {s0!r}")
+        for name in ("shelter_eta", "shelter_decay", "shelter_reach"):
+            positive(name, getattr(self, name))
+        if not self.advection_velocity > 0.0:
+            raise ValueError(f"advection_velocity must be positive (inf: no advection), got "
+                             f"{self.advection_velocity!r}")
+        if int(self.flow_update_steps) != self.flow_update_steps or self.flow_update_steps < 1:
+            raise ValueError(f"flow_update_steps must be a positive whole number, got {self.flow_update_steps!r}")
         finite("uniform_flow", self.uniform_flow)
         one_of("restitution", self.restitution, RESTITUTION_MODELS)
         for name in ("restitution_dry", "restitution_constant"):
@@ -142,4 +195,11 @@ class PhysicsOptions:
         a[P_SUBSTEP] = self.substep_fraction
         a[P_UX] = self.uniform_flow
         a[P_MAX_SUBSTEPS] = self.max_substeps
+        a[P_CENTRE] = DRAG_EVALUATIONS[self.drag_evaluation]
+        a[P_CL] = self.lift_coefficient if self.lift else 0.0
+        a[P_SHELTER] = 1.0 if self.shelter else 0.0
+        a[P_S0], a[P_ETA_S] = self.shelter_s0, self.shelter_eta
+        a[P_DECAY], a[P_REACH] = self.shelter_decay, self.shelter_reach
+        a[P_INV_UC] = 1.0 / self.advection_velocity
+        a[P_FL_DT] = 1.0
         return a

@@ -15,6 +15,8 @@ A 1 mm grain released in still water lands too slowly to rebound
 ['FIXED', 'FIXED', 'FIXED', 'REST']
 """
 
+import math
+
 import numpy as np
 import xarray as xr
 from tqdm import tqdm
@@ -23,34 +25,52 @@ from . import integrator as kern
 from ._validation import non_negative, positive
 from .bed import GrainBed
 from .cells import CellList
-from .flow import exposed_grains
-from .options import PhysicsOptions
+from .flow import (
+    FLOW_LOG_LAW,
+    FLOW_UNIFORM,
+    SyntheticTurbulence,
+    TurbulenceRecord,
+    _surface_kernel,
+    exposed_grains,
+)
+from .forces import exposure_factor
+from .options import P_AMP, P_FL_DT, P_FL_T0, P_FLOW_KIND, P_INV_UC, P_USTAR, P_Z0, P_ZD, PhysicsOptions
+from .pockets import DEFAULT_CLASS_EDGES, bed_pocket_angles, pocket_angle_statistics
 from .states import FIXED, FREE, REST, ROLL1, ROLL2, STATE_NAMES  # noqa: F401  (doctest)
 
 #: Default time step (s), pending the run-time against error benchmark.
 DEFAULT_DT = 1.0e-3
+#: The datum is moved only when the crest has moved by more than this many D50.
+DATUM_TOLERANCE = 0.01
 _EVENT_LOG = 20000
 _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
+# columns of the per-step series written by the kernel
+_S_Q, _S_NMOV, _S_VX = 0, 1, 2
+_N_SERIES = 3
 
 
 class Patch:
-    """A doubly periodic bed patch and the integrator that moves its grains.
+    """A doubly periodic bed patch, the flow over it, and the integrator that moves its grains.
 
     Parameters
     ----------
     bed : GrainBed
         The scene; the patch works on its own copy (``patch.bed``).
     shields : float
-        Shields number of the flow.  The flow model of PHYSICS.md §3 is not
-        in this version: only ``0`` (still water, or the ``uniform_flow``
-        option) is accepted.
+        Shields number ``tau* = u*^2 / (R g D50)`` of the flow (log law,
+        PHYSICS.md §3).  0 with no ``shear_velocity``: still water, or the
+        ``uniform_flow`` option.
     shear_velocity : float, optional
-        Alternative to ``shields`` (m/s); same restriction.
+        ``u*`` (m/s) instead of ``shields``; give one of them.
+    turbulence : None, "synthetic", TurbulenceRecord or SyntheticTurbulence
+        Near-bed velocity fluctuation; ``None``: steady flow.
+    amplitude : float
+        ``A`` in ``U = U0(z) (1 + A f)`` (1: the record as given).
     dt : float, optional
         Time step (s); default ``DEFAULT_DT``.  Sub-steps keep every grain
         within ``substep_fraction`` of the smallest diameter per sub-step.
     seed : int
-        Seed for the random parts of the forcing.
+        Seed for the random parts of the forcing (the synthetic record).
     **physics_options
         Keywords of :class:`~landlab_bedload_dns.options.PhysicsOptions`.
     """
@@ -59,19 +79,56 @@ class Patch:
                  seed=0, **physics_options):
         if not isinstance(bed, GrainBed):
             raise TypeError(f"bed must be a GrainBed, got {type(bed).__name__}")
+        self.options = o = PhysicsOptions(**physics_options)
         shields = non_negative("shields", shields)
-        if shields > 0.0 or (shear_velocity is not None and non_negative("shear_velocity", shear_velocity) > 0):
-            raise ValueError("shields > 0 needs the flow model of PHYSICS.md §3, which this version does not "
-                             "have yet; use uniform_flow for a uniform stream")
-        if turbulence is not None:
-            raise ValueError(f"turbulence={turbulence!r} needs the flow model, which this version lacks")
-        self.options = PhysicsOptions(**physics_options)
+        r = o.rho_s / o.rho - 1.0
+        if shear_velocity is not None:
+            u_star = non_negative("shear_velocity", shear_velocity)
+            if shields > 0.0:
+                raise ValueError(f"give shields or shear_velocity, not both (got shields={shields!r}, "
+                                 f"shear_velocity={shear_velocity!r})")
+            shields = u_star**2 / (r * o.g * bed.d50) if o.g > 0 else math.inf
+        else:
+            if shields > 0.0 and o.g == 0.0:
+                raise ValueError("shields needs g > 0 to give a shear velocity; give shear_velocity instead")
+            u_star = math.sqrt(shields * r * o.g * bed.d50)
+        if u_star > 0.0 and o.uniform_flow != 0.0:
+            raise ValueError(f"uniform_flow={o.uniform_flow!r} and a log-law flow (shields={shields:.4g}) exclude "
+                             "each other")
+        self.shields = shields
+        self.shear_velocity = u_star
+        self.amplitude = non_negative("amplitude", amplitude)
         self.dt = DEFAULT_DT if dt is None else positive("dt", dt)
         self.seed = int(seed)
+        self.turbulence = self._check_turbulence(turbulence)
         self.bed = bed.copy()
         self.time = 0.0
-        self._par = self.options.to_array()
+        self._par = o.to_array()
+        self._par[P_FLOW_KIND] = FLOW_LOG_LAW if u_star > 0.0 else FLOW_UNIFORM
+        self._par[P_USTAR] = u_star
+        self._par[P_Z0] = o.ks_over_d50 * bed.d50 / 30.0
+        self._par[P_AMP] = self.amplitude if self.turbulence is not None else 0.0
         self._setup_arrays()
+        self._setup_turbulence()
+
+    def _check_turbulence(self, turbulence):
+        if turbulence is None:
+            return None
+        if self.shear_velocity == 0.0:
+            raise ValueError(f"turbulence={turbulence!r} needs a flow: give shields or shear_velocity")
+        if isinstance(turbulence, str):
+            if turbulence != "synthetic":
+                raise ValueError(f"turbulence must be None, 'synthetic' or a TurbulenceRecord, got {turbulence!r}")
+            return SyntheticTurbulence(datum_offset=self.options.datum_offset,
+                                       ks_over_d50=self.options.ks_over_d50)
+        if isinstance(turbulence, (TurbulenceRecord, SyntheticTurbulence)):
+            return turbulence
+        raise ValueError(f"turbulence must be None, 'synthetic' or a TurbulenceRecord, got {turbulence!r}")
+
+    @property
+    def datum(self):
+        """Current log-law datum ``z_d`` (m); NaN without a log-law flow."""
+        return float(self._par[P_ZD]) if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else math.nan
 
     def _setup_arrays(self):
         bed = self.bed
@@ -80,15 +137,17 @@ class Patch:
         r = bed.radii
         vol = bed.volumes
         mass = o.rho_s * vol
-        self._gconst = np.empty((n, kern.N_GCONST))
-        self._gconst[:, kern.G_R] = r
-        self._gconst[:, kern.G_VOL] = vol
-        self._gconst[:, kern.G_MASS] = mass
-        self._gconst[:, kern.G_MADD] = o.added_mass_coefficient * o.rho * vol
-        self._gconst[:, kern.G_INERT] = 0.4 * mass
-        # fluid forces act on exposed and moving grains only; buried grains get none
+        g = np.zeros((n, kern.N_GCONST))
+        g[:, kern.G_R] = r
+        g[:, kern.G_VOL] = vol
+        g[:, kern.G_MASS] = mass
+        g[:, kern.G_MADD] = o.added_mass_coefficient * o.rho * vol
+        g[:, kern.G_INERT] = 0.4 * mass
+        g[:, kern.G_FACTOR] = 1.0
+        g[:, kern.G_F_LO] = np.inf
+        g[:, kern.G_F_HI] = -np.inf
+        self._gconst = g
         moving = ~np.isin(bed.state, (REST, FIXED))
-        self._gconst[:, kern.G_EXPOSED] = (exposed_grains(bed) | moving).astype(float)
         z = bed.positions[:, 2]
         self._cells = CellList(bed.diameters, bed.length, bed.width, z_top=z.max() + 10 * bed.diameters.max(),
                                z_bottom=0.0)
@@ -97,7 +156,7 @@ class Patch:
         self._moving = np.empty(n, dtype=np.int64)
         self._slot = np.full(n, -1, dtype=np.int64)
         self._nmov = np.zeros(1, dtype=np.int64)
-        for i in np.nonzero(np.isin(bed.state, (FREE, ROLL1, ROLL2)))[0]:
+        for i in np.nonzero(moving)[0]:
             kern.set_moving(i, True, self._moving, self._slot, self._nmov)
         # forcing starts now: every resting grain is tested once
         self._dirty = bed.state == REST
@@ -107,6 +166,69 @@ class Patch:
         self._ndirty = np.array([rest.size], dtype=np.int64)
         self._d_min = float(bed.diameters.min())
         self._r_max = float(r.max())
+        edges = DEFAULT_CLASS_EDGES
+        self._fraction = np.clip(np.digitize(bed.diameters / bed.d50, edges) - 1, 0, edges.size - 2)
+        # fluid forces act on exposed and moving grains only; buried grains get none
+        if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+            g[:, kern.G_EXPOSED] = moving.astype(float)
+            self._update_flow(first=True)
+        else:
+            g[:, kern.G_EXPOSED] = (exposed_grains(bed, o.datum_offset, o.ks_over_d50) | moving).astype(float)
+
+    def _update_flow(self, first=False):
+        """Datum from the current crest; exposure and sheltering of stationary grains (PHYSICS.md §3.1, §3.3)."""
+        bed = self.bed
+        top = bed.positions[:, 2] + bed.radii
+        stationary = np.isin(bed.state, (REST, FIXED))
+        candidates = stationary if first else stationary & (top > self._par[P_ZD] - 4.0 * self._r_max)
+        c = self._cells
+        surface = _surface_kernel(bed.positions, bed.radii, candidates, bed.length, bed.width, c.levels, c.z0,
+                                  c.head, c.next)
+        z_c = float(np.mean(top[surface])) if surface.any() else 0.0
+        z_d = z_c - self.options.datum_offset * bed.d50
+        moved = first or abs(z_d - self._par[P_ZD]) > DATUM_TOLERANCE * bed.d50
+        if moved:
+            self._par[P_ZD] = z_d
+        self._n_surface = int(surface.sum())
+        exposed = top > self._par[P_ZD] + self._par[P_Z0]
+        return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
+                                    bed.width, c.levels, c.z0, c.head, c.next, self._r_max, self._dirty,
+                                    self._dirty_list, self._ndirty)
+
+    def _setup_turbulence(self):
+        self._fluct = np.zeros(2)
+        self._par[P_FL_T0] = 0.0
+        self._par[P_FL_DT] = self.dt
+        if isinstance(self.turbulence, SyntheticTurbulence):
+            self.turbulence.start(self.shear_velocity, self.bed.d50, self.dt, self.seed)
+            n_pre = int(math.ceil(self.bed.length * self._par[P_INV_UC] / self.dt)) + 2
+            self._par[P_FL_T0] = -n_pre * self.dt
+            self._fluct = self.turbulence.next(n_pre + 1)
+
+    def _turbulence_until(self, t_end):
+        """Make the turbulence grid reach ``t_end`` (s); a record too short is an error."""
+        if self.turbulence is None:
+            return
+        lag = self.bed.length * self._par[P_INV_UC]
+        if isinstance(self.turbulence, TurbulenceRecord):
+            need = t_end + lag + self.dt
+            if need > self.turbulence.duration:
+                raise ValueError(f"turbulence record spans {self.turbulence.duration:.6g} s, too short for a run to "
+                                 f"t = {t_end:.6g} s (it must reach {need:.6g} s)")
+            t0 = max(self.time - lag - self.dt, -lag)
+            grid = t0 + self.dt * np.arange(int(math.ceil((t_end + self.dt - t0) / self.dt)) + 2)
+            self._par[P_FL_T0] = t0
+            self._fluct = self.turbulence.fluctuation_at(np.minimum(grid + lag, self.turbulence.duration))
+            return
+        have = self._par[P_FL_T0] + (self._fluct.size - 1) * self.dt
+        if have < t_end + self.dt:
+            extra = int(math.ceil((t_end + self.dt - have) / self.dt)) + 1
+            self._fluct = np.concatenate([self._fluct, self.turbulence.next(extra)])
+        # drop what no later step can read
+        keep_from = int(max(0, math.floor((self.time - lag - 2 * self.dt - self._par[P_FL_T0]) / self.dt)))
+        if keep_from > 0:
+            self._fluct = self._fluct[keep_from:].copy()
+            self._par[P_FL_T0] += keep_from * self.dt
 
     def run(self, duration, spinup=0.0, record_every=None, progress=False):
         """Integrate ``spinup`` then ``duration`` seconds; measure over ``duration``.
@@ -134,24 +256,35 @@ class Patch:
             record_every = int(record_every)
         n_spin = int(round(spinup / self.dt))
         n_win = max(1, int(round(duration / self.dt)))
+        total = n_spin + n_win
+        self._turbulence_until(self.time + total * self.dt)
         counts = np.zeros(kern.N_COUNTS_ALL, dtype=np.int64)
+        window_counts = None
         fdiag = np.zeros(kern.N_FDIAG)
         events = np.zeros((_EVENT_LOG, kern.N_ECOLS))
         nev = np.zeros(1, dtype=np.int64)
-        flux = np.zeros(n_spin + n_win)
-        chunk = record_every or min(n_spin + n_win, 1000)
+        n_frac = DEFAULT_CLASS_EDGES.size - 1
+        series = np.zeros((total, _N_SERIES + n_frac))
+        update = self.options.flow_update_steps if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else total
         records = {"time": [], "position": [], "velocity": [], "state": [], "contacts": []}
-        bar = tqdm(total=n_spin + n_win, disable=not progress, desc="patch", unit="step")
+        n_surface = []
+        bar = tqdm(total=total, disable=not progress, desc="patch", unit="step")
         done = 0
-        total = n_spin + n_win
         while done < total:
-            k = min(chunk, total - done)
+            if done == n_spin:
+                window_counts = counts.copy()
+            stops = [total - done, update - done % update]
+            if done < n_spin:
+                stops.append(n_spin - done)
+            if record_every is not None:
+                stops.append(record_every - (done - n_spin) % record_every if done >= n_spin else n_spin - done)
+            k = min(stops)
             code, steps, grain = kern.run_steps(
                 k, self.dt, self.time, self.bed.positions, self.bed.velocities, self.bed.state, self.bed.contacts,
-                self.bed.supports, self._gconst, self._par, self.bed.length, self.bed.width, self._cells.levels,
-                self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class, self._moving,
-                self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag, events,
-                nev, flux[done:done + k], self._d_min, self._r_max)
+                self.bed.supports, self._gconst, self._par, self._fluct, self.bed.length, self.bed.width,
+                self._cells.levels, self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class,
+                self._moving, self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag,
+                events, nev, series[done:done + k], self._fraction, self._d_min, self._r_max)
             self.time += steps * self.dt
             done += steps
             bar.update(steps)
@@ -166,43 +299,107 @@ class Patch:
                 raise RuntimeError(
                     f"step {done} needs {grain} sub-steps (max_substeps={self.options.max_substeps}): "
                     f"dt={self.dt!r} is too large for the grain speeds; use a smaller dt")
-            if record_every is not None and done > n_spin:
+            if done % update == 0 and self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+                self._update_flow()
+                if done > n_spin:
+                    n_surface.append(self._n_surface)
+            if record_every is not None and done > n_spin and (done - n_spin) % record_every == 0:
                 records["time"].append(self.time)
                 records["position"].append(self.bed.positions.copy())
                 records["velocity"].append(self.bed.velocities.copy())
                 records["state"].append(self.bed.state.copy())
                 records["contacts"].append(self.bed.contacts.copy())
         bar.close()
+        if window_counts is None:
+            window_counts = np.zeros_like(counts)
         tol = 1e-6 * self._d_min
         if fdiag[kern.F_MAX_OVERLAP] > tol:
             raise RuntimeError(f"grains overlapped by {fdiag[kern.F_MAX_OVERLAP]:.3g} m, more than the "
                                f"tolerance {tol:.3g} m (1e-6 of the smallest diameter)")
-        return PatchResult(self, flux[n_spin:], counts, fdiag, events[: nev[0]].copy(), records,
-                           window=(self.time - n_win * self.dt, self.time))
+        t_steps = self.time - (total - np.arange(total)) * self.dt
+        f_series = None
+        if self.turbulence is not None:
+            f_series = np.array([kern.turbulence_at(t, self._fluct, self._par) for t in t_steps[n_spin:]]) \
+                if self._par[P_INV_UC] == 0.0 else None
+        return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag,
+                           events[: nev[0]].copy(), records, window=(self.time - n_win * self.dt, self.time),
+                           n_surface=np.mean(n_surface) if n_surface else float(self._surface_count()),
+                           fluctuation=f_series)
+
+    def _surface_count(self):
+        bed = self.bed
+        c = self._cells
+        stationary = np.isin(bed.state, (REST, FIXED))
+        return int(_surface_kernel(bed.positions, bed.radii, stationary, bed.length, bed.width, c.levels, c.z0,
+                                   c.head, c.next).sum())
+
+    def exposure_factors(self):
+        """``(U_r / U_0)**2`` of every exposed REST grain (NaN for the others; time-mean flow)."""
+        out = np.full(self.bed.n_grains, np.nan)
+        if self._par[P_FLOW_KIND] != FLOW_LOG_LAW:
+            return out
+        g = self._gconst
+        for i in np.nonzero((self.bed.state == REST) & (g[:, kern.G_EXPOSED] > 0))[0]:
+            out[i] = exposure_factor(self.bed.positions[i, 2], g[i, kern.G_R], self.shear_velocity,
+                                     self._par[P_ZD], self._par[P_Z0], g[i], kern.G_SHEL, int(g[i, kern.G_NSHEL]))
+        return out
+
+    def exposed_resting(self):
+        """Mask of the REST grains the flow reaches (top above ``z_d + z0``)."""
+        if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+            top = self.bed.positions[:, 2] + self.bed.radii
+            return (self.bed.state == REST) & (top > self._par[P_ZD] + self._par[P_Z0])
+        o = self.options
+        return (self.bed.state == REST) & exposed_grains(self.bed, o.datum_offset, o.ks_over_d50)
 
 
 class PatchResult:
-    """What one :meth:`Patch.run` measured.
+    """What one :meth:`Patch.run` measured over its window.
 
     Attributes
     ----------
     flux_series : (steps,) array
         Volumetric flux per unit width ``q(t) = sum V_i v_x,i / (Lx Ly)`` (m**2/s), one
         value per step of the measurement window.
+    fraction_flux_series : (steps, classes) array
+        ``q(t)`` of each D/D50 size class (edges ``class_edges``).
+    moving_series : (steps,) array
+        Number of moving grains after each step.
+    shields_number, shear_velocity : float
+        The flow (``tau*`` and ``u*`` in m/s; 0 in still water).
+    pocket_angles, pocket_angle_diameters : arrays
+        Pocket friction angle (degrees, tilt test on the evolved bed) and
+        diameter (m) of each exposed resting grain at the end of the run.
+    exposure_factors, exposure_diameters : arrays
+        ``(U_r / U_0)**2`` (time-mean flow) and diameter (m) of each exposed
+        resting grain at the end of the run.
     bed : GrainBed
         Copy of the bed at the end of the run.
     diagnostics : dict
-        Counters (collisions by type, REST re-tests, sub-steps, grains that
-        reached the floor), transition counts ``transitions[from][to]`` by
-        state name, the largest overlap seen (m) and the event log.
+        Counters of the whole run (collisions by type, REST re-tests,
+        sub-steps, grains that reached the floor), transition counts
+        ``transitions[from][to]`` by state name, the largest overlap seen (m).
+    events : (k, 8) array
+        The event log (time, grain, from, to, x, y, z, partner).
     """
 
-    def __init__(self, patch, flux, counts, fdiag, events, records, window):
+    def __init__(self, patch, series, counts, window_counts, fdiag, events, records, window, n_surface,
+                 fluctuation):
         self.options = patch.options
         self.dt = patch.dt
         self.seed = patch.seed
         self.window = window
-        self.flux_series = flux
+        self.shields_number = patch.shields
+        self.shear_velocity = patch.shear_velocity
+        self.amplitude = patch.amplitude if patch.turbulence is not None else 0.0
+        self.datum = patch.datum
+        self.flux_series = series[:, _S_Q].copy()
+        self.moving_series = series[:, _S_NMOV].copy()
+        self._vx_sum = float(series[:, _S_VX].sum())
+        self.fraction_flux_series = series[:, _N_SERIES:].copy()
+        self.class_edges = DEFAULT_CLASS_EDGES.copy()
+        self.n_surface = float(n_surface)
+        self.fluctuation = fluctuation
         self.bed = patch.bed.copy()
         names = kern.COUNT_NAMES
         trans = counts[kern.N_COUNTS:].reshape(5, 5)
@@ -210,8 +407,67 @@ class PatchResult:
         self.diagnostics["transitions"] = {_STATE_ORDER[a]: {_STATE_ORDER[b]: int(trans[a, b]) for b in range(5)}
                                            for a in range(5)}
         self.diagnostics["max_overlap"] = float(fdiag[kern.F_MAX_OVERLAP])
+        wt = window_counts[kern.N_COUNTS:].reshape(5, 5)
+        self._entrained = int(wt[REST, ROLL1] + wt[REST, ROLL2] + wt[REST, FREE])
         self.events = events
         self.records = records
+        mask = patch.exposed_resting()
+        angles = bed_pocket_angles(self.bed, grains=mask)
+        self.pocket_angles = angles[mask]
+        self.pocket_angle_diameters = self.bed.diameters[mask]
+        ef = patch.exposure_factors()
+        ok = np.isfinite(ef)
+        self.exposure_factors = ef[ok]
+        self.exposure_diameters = self.bed.diameters[ok]
+
+    @property
+    def duration(self):
+        """Length of the measurement window (s)."""
+        return self.window[1] - self.window[0]
+
+    @property
+    def fraction_flux(self):
+        """Window-mean flux of each size class (m**2/s)."""
+        return self.fraction_flux_series.mean(axis=0)
+
+    @property
+    def mean_grain_velocity(self):
+        """Mean streamwise velocity of the moving grains over the window (m/s); NaN if none moved."""
+        n = self.moving_series.sum()
+        return self._vx_sum / n if n > 0 else float("nan")
+
+    @property
+    def moving_fraction(self):
+        """Mean number of moving grains per surface grain of the bed."""
+        return float(self.moving_series.mean() / self.n_surface) if self.n_surface > 0 else float("nan")
+
+    @property
+    def entrainment_rate(self):
+        """Grains leaving REST per unit bed area and time over the window (1/(m**2 s))."""
+        return self._entrained / (self.bed.length * self.bed.width * self.duration)
+
+    def pocket_angle_statistics(self):
+        """Pocket-angle statistics by D/D50 class (``xarray.Dataset``)."""
+        return pocket_angle_statistics(self.pocket_angles, self.pocket_angle_diameters, self.bed.d50,
+                                       self.class_edges)
+
+    def exposure_statistics(self):
+        """Mean exposure factor and grain count by D/D50 class (``xarray.Dataset``)."""
+        rel = self.exposure_diameters / self.bed.d50
+        idx = np.digitize(rel, self.class_edges) - 1
+        k = self.class_edges.size - 1
+        mean = np.full(k, np.nan)
+        count = np.zeros(k, dtype=np.int64)
+        for c in range(k):
+            sel = self.exposure_factors[idx == c]
+            count[c] = sel.size
+            if sel.size:
+                mean[c] = sel.mean()
+        centre = np.sqrt(self.class_edges[:-1] * self.class_edges[1:])
+        return xr.Dataset({"mean": ("size_class", mean, {"units": "1", "long_name": "mean (U_r/U_0)**2"}),
+                           "count": ("size_class", count, {"units": "1", "long_name": "exposed resting grains"})},
+                          coords={"size_class": ("size_class", centre, {"units": "1",
+                                                                        "long_name": "class centre D/D50"})})
 
     @property
     def flux(self):
@@ -235,6 +491,11 @@ class PatchResult:
         r = o.rho_s / o.rho - 1.0
         return self.flux / np.sqrt(r * o.g * self.bed.d50**3) if o.g > 0 else float("nan")
 
+    @property
+    def einstein_stderr(self):
+        """Batch-means standard error of :attr:`einstein_number`."""
+        return self.einstein_number * self.flux_stderr / self.flux if self.flux != 0 else float("nan")
+
     def to_dataset(self):
         """The run as a self-describing ``xarray.Dataset``."""
         from . import __version__
@@ -256,6 +517,38 @@ class PatchResult:
                              {"units": "1", "long_name": "grain state",
                               "flag_values": np.arange(5, dtype=np.int8), "flag_meanings": " ".join(_STATE_ORDER)})
         data["diameter"] = ("grain", self.bed.diameters, {"units": "m", "long_name": "grain diameter"})
+        data["moving_grains"] = ("time", self.moving_series, {"units": "1", "long_name": "number of moving grains"})
+        if self.fluctuation is not None:
+            data["fluctuation"] = ("time", self.fluctuation,
+                                   {"units": "1", "long_name": "normalised near-bed velocity fluctuation f at "
+                                                               "the start of each step"})
+        pockets = self.pocket_angle_statistics()
+        coords["size_class"] = pockets["size_class"]
+        data["class_lower"] = pockets["class_lower"]
+        data["class_upper"] = pockets["class_upper"]
+        data["fraction_q"] = ("size_class", self.fraction_flux,
+                              {"units": "m**2/s", "long_name": "window-mean bedload flux of each size class"})
+        for k in ("mean", "median", "p16", "p84", "count"):
+            v = pockets[k]
+            data[f"pocket_angle_{k}"] = v.assign_attrs(long_name=v.attrs["long_name"] + " (exposed resting grains)")
+        expo = self.exposure_statistics()
+        data["exposure_factor_mean"] = expo["mean"]
+        data["exposure_factor_count"] = expo["count"]
+        scalars = {
+            "q_mean": (self.flux, "m**2/s", "window-mean bedload flux per unit width"),
+            "q_stderr": (self.flux_stderr, "m**2/s", "batch-means standard error of q_mean"),
+            "einstein_number": (self.einstein_number, "1", "q* = q / sqrt(R g D50**3)"),
+            "einstein_stderr": (self.einstein_stderr, "1", "standard error of q*"),
+            "shields_number": (self.shields_number, "1", "tau* = u***2 / (R g D50)"),
+            "shear_velocity": (self.shear_velocity, "m/s", "u*"),
+            "amplitude": (self.amplitude, "1", "turbulence amplitude A"),
+            "datum": (self.datum, "m", "log-law datum z_d at the end of the run"),
+            "mean_grain_velocity": (self.mean_grain_velocity, "m/s", "mean streamwise velocity of moving grains"),
+            "moving_fraction": (self.moving_fraction, "1", "moving grains per surface grain"),
+            "entrainment_rate": (self.entrainment_rate, "1/(m**2 s)", "grains leaving rest per bed area and time"),
+        }
+        for k, (v, units, long_name) in scalars.items():
+            data[k] = ((), float(v), {"units": units, "long_name": long_name})
         attrs = {f"option_{k}": (str(v) if isinstance(v, (bool, str)) else v)
                  for k, v in self.options.as_dict().items()}
         attrs.update({"dt": self.dt, "seed": self.seed, "package_version": __version__,

@@ -1,0 +1,100 @@
+"""Validation runs of issue 4: q* against tau*, against the fluctuation amplitude, grain velocity.
+
+Each run deposits the reference bed (or a smaller one with ``--length/--width``), runs a
+patch with a spin-up and a measurement window, and appends one row to a CSV file
+that ``notebooks/03_validation.ipynb`` reads.  Rows record the scene, the options
+(datum offset, ks, sheltering), the measured flux with its batch-means standard
+error, the mean grain velocity, moving fraction, entrainment rate, and the wall time.
+
+    python benchmarks/validation.py shields --values 0.06 0.1 0.2 --duration 0.5 --spinup 0.3
+    python benchmarks/validation.py amplitude --shields 0.05 --values 0 1 2
+"""
+
+import argparse
+import csv
+import pathlib
+import time
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+
+RESULTS = pathlib.Path(__file__).parent / "results"
+FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d50", "layers", "sigma_phi",
+          "d50", "seed", "dt", "spinup", "duration", "datum_offset", "ks_over_d50", "shelter", "shelter_eta",
+          "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
+          "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
+          "stick_moving"]
+
+
+def run_one(args, shields, amplitude, turbulence):
+    d50 = args.d50
+    bed = GrainBed.deposit(length=args.length * d50, width=args.width * d50, d50=d50, sigma_phi=args.sigma_phi,
+                           layers=args.layers, seed=args.seed)
+    opts = dict(datum_offset=args.datum_offset, ks_over_d50=args.ks, shelter=not args.no_shelter,
+                shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay)
+    patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
+                  **opts)
+    t0 = time.perf_counter()
+    res = patch.run(duration=args.duration, spinup=args.spinup, progress=args.progress)
+    wall = time.perf_counter() - t0
+    pockets = res.pocket_angle_statistics()
+    near = int(np.argmin(np.abs(pockets["size_class"].values - 1.0)))
+    return {"shields": shields, "amplitude": amplitude, "turbulence": turbulence or "none",
+            "length_d50": args.length, "width_d50": args.width, "layers": args.layers, "sigma_phi": args.sigma_phi,
+            "d50": d50, "seed": args.seed, "dt": patch.dt, "spinup": args.spinup, "duration": args.duration,
+            "datum_offset": args.datum_offset, "ks_over_d50": args.ks, "shelter": not args.no_shelter,
+            "shelter_eta": args.shelter_eta, "shelter_decay": args.shelter_decay,
+            "q_star": res.einstein_number, "q_star_stderr": res.einstein_stderr,
+            "mean_grain_velocity": res.mean_grain_velocity, "shear_velocity": res.shear_velocity,
+            "moving_fraction": res.moving_fraction, "entrainment_rate": res.entrainment_rate,
+            "pocket_median_d50": float(pockets["median"][near]), "pocket_p16_d50": float(pockets["p16"][near]),
+            "pocket_p84_d50": float(pockets["p84"][near]), "wall_s": wall,
+            "grain_substeps": res.diagnostics["grain_substeps"], "stick_moving": res.diagnostics["stick_moving"]}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("sweep", choices=["shields", "amplitude"])
+    p.add_argument("--values", type=float, nargs="+", required=True, help="tau* or A values")
+    p.add_argument("--shields", type=float, default=0.05, help="tau* of an amplitude sweep")
+    p.add_argument("--turbulence", default=None, choices=[None, "synthetic"])
+    p.add_argument("--amplitude", type=float, default=1.0)
+    p.add_argument("--length", type=float, default=40.0, help="patch length in D50")
+    p.add_argument("--width", type=float, default=20.0, help="patch width in D50")
+    p.add_argument("--layers", type=int, default=4)
+    p.add_argument("--sigma-phi", type=float, default=0.5)
+    p.add_argument("--d50", type=float, default=0.005)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--dt", type=float, default=None)
+    p.add_argument("--spinup", type=float, default=0.3)
+    p.add_argument("--duration", type=float, default=0.5)
+    p.add_argument("--datum-offset", type=float, default=0.25)
+    p.add_argument("--ks", type=float, default=2.0)
+    p.add_argument("--no-shelter", action="store_true")
+    p.add_argument("--shelter-eta", type=float, default=0.5)
+    p.add_argument("--shelter-decay", type=float, default=2.0)
+    p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
+    p.add_argument("--progress", action="store_true")
+    args = p.parse_args(argv)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    new = not args.out.exists()
+    for v in args.values:
+        if args.sweep == "shields":
+            row = run_one(args, v, args.amplitude, args.turbulence)
+        else:
+            row = run_one(args, args.shields, v, "synthetic")
+        row["sweep"] = args.sweep
+        with args.out.open("a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=FIELDS)
+            if new:
+                w.writeheader()
+                new = False
+            w.writerow(row)
+        print(", ".join(f"{k}={row[k]:.4g}" if isinstance(row[k], float) else f"{k}={row[k]}"
+                        for k in ("shields", "amplitude", "q_star", "q_star_stderr", "mean_grain_velocity",
+                                  "wall_s")), flush=True)
+
+
+if __name__ == "__main__":
+    main()

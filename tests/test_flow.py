@@ -1,0 +1,245 @@
+"""Flow forcing (PHYSICS.md §3): log law, sheltering, drag over the exposed height, records."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+from scipy.integrate import quad
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.flow import (
+    KAPPA,
+    SyntheticTurbulence,
+    TurbulenceRecord,
+    log_law,
+    profile_velocity,
+    shear_velocity_from_shields,
+    shelter_factor,
+)
+from landlab_bedload_dns.forces import DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force
+
+RHO, NU = 1000.0, 1.0e-6
+NO_SHELTER = np.zeros(18)
+
+
+def test_log_law_profile():
+    u_star, z_d, z0 = 0.05, 0.01, 0.0005
+    # U0 = u*/kappa at one e-folding of z0 above the datum, 0 at and below z_d + z0
+    assert log_law(z_d + z0 * math.e, u_star, z_d, z0) == pytest.approx(u_star / KAPPA, rel=1e-14)
+    np.testing.assert_allclose(log_law([z_d - 0.001, z_d, z_d + z0], u_star, z_d, z0), 0.0, atol=1e-12)
+    for z in (0.0, 0.0106, 0.013, 0.05):
+        assert profile_velocity(z, 1, 0.0, u_star, z_d, z0) == pytest.approx(float(log_law(z, u_star, z_d, z0)))
+
+
+def test_shear_velocity_from_shields():
+    u = shear_velocity_from_shields(0.1, 0.005)
+    assert u == pytest.approx(math.sqrt(0.1 * 1.65 * 9.81 * 0.005), rel=1e-14)
+    bed = small_bed()
+    assert Patch(bed, shields=0.1).shear_velocity == pytest.approx(u, rel=1e-14)
+    assert Patch(bed, shear_velocity=u).shields == pytest.approx(0.1, rel=1e-12)
+
+
+def test_drag_of_a_fully_exposed_sphere_in_uniform_flow():
+    """The closed form 1/2 rho C_D pi r**2 U**2, C_D of the Dallavalle law at Re = U D / nu."""
+    r, u = 0.0025, 0.3
+    cd = 0.44 + 24.4 / (u * 2 * r / NU)
+    expected = 0.5 * RHO * cd * math.pi * r * r * u * u
+    for centre in (False, True):
+        fx, fy, fz = fluid_force(0.1, r, 0.0, 0.0, 0.0, 1.0, 0, u, 0.0, 0.0, 0.0, NO_SHELTER, 0, 0, RHO, NU,
+                                 DRAG_LAWS["dallavalle"], 0.0, centre, 0.0)
+        assert fx == pytest.approx(expected, rel=1e-12)
+        assert fy == 0.0 and fz == 0.0
+    # a grain moving with the stream feels nothing; one settling in still water feels -k |v| v
+    assert fluid_force(0.1, r, u, 0.0, 0.0, 1.0, 0, u, 0.0, 0.0, 0.0, NO_SHELTER, 0, 0, RHO, NU, 0, 0.0, False,
+                       0.0) == (0.0, 0.0, 0.0)
+    w = 0.2
+    cdw = drag_coefficient(w * 2 * r / NU, 0, 0.0)
+    fz = fluid_force(0.1, r, 0.0, 0.0, -w, 1.0, 0, 0.0, 0.0, 0.0, 0.0, NO_SHELTER, 0, 0, RHO, NU, 0, 0.0, False,
+                     0.0)[2]
+    assert fz == pytest.approx(0.5 * RHO * cdw * math.pi * r * r * w * w, rel=1e-12)
+
+
+@pytest.mark.parametrize("zc", [0.003, 0.0, -0.001, 0.01])
+def test_drag_over_the_exposed_height_against_quadrature(zc):
+    """F_x = 1/2 rho C_D int U0(z)**2 2 sqrt(r**2 - (z - zc)**2) dz from max(zc - r, z_d + z0) to zc + r.
+
+    Four Gauss points in theta carry the log law's steep foot to within 0.6 %
+    (measured 0.04-0.54 %); 1 % is the bound tested.
+    """
+    u_star, z_d, z0, r, cd = 0.07, 0.0, 0.01 / 30, 0.0025, 0.76
+    z_bed = max(zc - r, z_d + z0)
+
+    def integrand(z):
+        return (u_star / KAPPA * math.log((z - z_d) / z0)) ** 2 * 2 * math.sqrt(max(r * r - (z - zc) ** 2, 0.0))
+
+    ref = 0.5 * RHO * cd * quad(integrand, z_bed, zc + r, epsrel=1e-12, limit=200)[0]
+    fx = fluid_force(zc, r, 0.0, 0.0, 0.0, 1.0, 1, 0.0, u_star, z_d, z0, NO_SHELTER, 0, 0, RHO, NU,
+                     DRAG_LAWS["constant"], cd, False, 0.0)[0]
+    assert fx == pytest.approx(ref, rel=1e-2)
+    # a grain below z_d + z0 is not forced
+    assert fluid_force(-0.01, r, 0.0, 0.0, 0.0, 1.0, 1, 0.0, u_star, z_d, z0, NO_SHELTER, 0, 0, RHO, NU, 2, cd,
+                       False, 0.0) == (0.0, 0.0, 0.0)
+
+
+def shelter_pair(dx_gap=0.0, dy=0.0, big=0.01, small=0.005, free=False):
+    """A small grain downstream of a big one on the bed, touching it when ``dx_gap = 0``."""
+    xb, zb = 0.02, big / 2
+    xs = xb + 0.5 * (big + small) + dx_gap
+    bed = GrainBed.from_arrays([[xb, 0.025, zb], [xs, 0.025 + dy, small / 2]], [big, small], [not free, True],
+                               0.2, 0.05)
+    return bed
+
+
+def test_sheltering_follows_the_formula():
+    big, small = 0.01, 0.005
+    top = big
+    heights = np.array([0.001, 0.004, 0.0075, 0.0095])
+    eta = (top - heights) / big
+    # directly behind and touching: w = 1, xi = 0
+    expected = 1 - np.clip(eta / 0.5, 0, 1)
+    np.testing.assert_allclose(shelter_factor(shelter_pair(), 1, heights), expected, atol=1e-12)
+    # a gap of one D_j: exp(-1 / lambda); a lateral offset: w = 1 - |dy| / (r_i + r_j)
+    gap, dy = big, 0.003
+    bed = shelter_pair(dx_gap=gap)
+    np.testing.assert_allclose(shelter_factor(bed, 1, heights), 1 - np.clip(eta / 0.5, 0, 1) * math.exp(-0.5),
+                               atol=1e-12)
+    bed = shelter_pair(dx_gap=0.0, dy=dy)
+    dx = 0.5 * (big + small)
+    gap_xy = max(0.0, dx - 0.5 * (big + small))
+    w = 1 - dy / (0.5 * (big + small))
+    np.testing.assert_allclose(shelter_factor(bed, 1, heights),
+                               1 - w * np.clip(eta / 0.5, 0, 1) * math.exp(-gap_xy / big / 2.0), atol=1e-12)
+    # tunable s0: the most a grain is slowed to
+    np.testing.assert_allclose(shelter_factor(shelter_pair(), 1, [0.001], s0=0.3), [0.3], atol=1e-12)
+
+
+def test_no_shelter_without_overlap_upstream_or_in_reach():
+    heights = [0.001, 0.004]
+    assert np.all(shelter_factor(shelter_pair(dy=0.008), 1, heights) == 1.0)        # no lateral overlap
+    assert np.all(shelter_factor(shelter_pair(dx_gap=0.046), 1, heights) == 1.0)    # beyond 5 D_j
+    assert np.all(shelter_factor(shelter_pair(), 0, [0.005, 0.009]) == 1.0)           # the upstream grain
+    assert np.all(shelter_factor(shelter_pair(free=True), 1, heights) == 1.0)       # a flying grain
+
+
+def test_exposure_factor_against_quadrature():
+    """(U_r/U_0)**2 = int U0**2 S**2 w dz / int U0**2 w dz; 1 without shelter."""
+    bed = shelter_pair()
+    z_d, z0, u_star = 0.002, 0.01 / 30, 0.05
+    i = 1
+    zc, r = bed.positions[i, 2], bed.radii[i]
+    assert exposure_factor(zc, r, u_star, z_d, z0, NO_SHELTER, 0, 0) == pytest.approx(1.0, rel=1e-14)
+    row = np.array([0.006, 0.005, 1.0] + [0.0] * 15)          # a grain of top 6 mm, D_j = 1 cm
+    got = exposure_factor(zc, r, u_star, z_d, z0, row, 0, 1)
+
+    def w(z):
+        return 2 * math.sqrt(max(r * r - (z - zc) ** 2, 0.0))
+
+    def s(z):
+        return 1 - min(max((0.006 - z) / 0.005, 0.0), 1.0)
+
+    lo = z_d + z0
+    num = quad(lambda z: float(log_law(z, u_star, z_d, z0)) ** 2 * s(z) ** 2 * w(z), lo, zc + r,
+               epsrel=1e-10)[0]
+    den = quad(lambda z: float(log_law(z, u_star, z_d, z0)) ** 2 * w(z), lo, zc + r, epsrel=1e-10)[0]
+    assert 0.0 < got < 1.0
+    assert got == pytest.approx(num / den, abs=0.02)
+
+
+# ---------------------------------------------------------------- records
+def test_record_from_csv_and_netcdf(tmp_path):
+    t = np.linspace(0.0, 2.0, 201)
+    u = 0.5 + 0.05 * np.sin(2 * np.pi * t)
+    path = tmp_path / "rec.csv"
+    np.savetxt(path, np.column_stack([t, u]), delimiter=",", header="time,velocity", comments="")
+    rec = TurbulenceRecord.from_csv(path)
+    nc = tmp_path / "rec.nc"
+    xr.Dataset({"velocity": ("time", u)}, coords={"time": t}).to_netcdf(nc)
+    rec2 = TurbulenceRecord.from_netcdf(nc)
+    mean = u.mean()
+    for r in (rec, rec2):
+        assert r.duration == pytest.approx(2.0)
+        # resampling is linear interpolation of (u - mean) / mean
+        q = np.array([0.0, 0.013, 1.2345])
+        np.testing.assert_allclose(r.fluctuation_at(q), (np.interp(q, t, u) - mean) / mean, rtol=1e-12)
+    with pytest.raises(ValueError, match="column 'speed'"):
+        TurbulenceRecord.from_csv(path, velocity="speed")
+
+
+@pytest.mark.parametrize("time, velocity, match", [
+    ([0.0, 1.0, 1.0], [1.0, 1.0, 1.0], "strictly increasing"),
+    ([0.0, 1.0, 2.0], [1.0, np.nan, 1.0], "velocity"),
+    ([0.0, np.nan, 2.0], [1.0, 1.0, 1.0], "time"),
+    ([0.0], [1.0], "at least 2"),
+    ([0.0, 1.0], [-1.0, 0.5], "positive mean"),
+])
+def test_bad_records_are_refused(time, velocity, match):
+    with pytest.raises(ValueError, match=match):
+        TurbulenceRecord(time, velocity)
+
+
+def small_bed():
+    return GrainBed.deposit(length=0.06, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=4)
+
+
+def test_too_short_a_record_is_refused_before_running():
+    rec = TurbulenceRecord([0.0, 0.05, 0.1], [1.0, 1.1, 0.9])
+    patch = Patch(small_bed(), shields=0.05, turbulence=rec)
+    with pytest.raises(ValueError, match="too short"):
+        patch.run(duration=0.5)
+    assert patch.time == 0.0
+
+
+def test_synthetic_turbulence_statistics():
+    """OU: standard deviation sigma and autocorrelation exp(-lag / T)."""
+    turb = SyntheticTurbulence()
+    dt = 1e-3
+    turb.start(u_star=0.05, d50=0.005, dt=dt, seed=3)
+    f = turb.next(400000)
+    u_ref = 0.05 / KAPPA * math.log(1.25 * 15)
+    assert turb.sigma == pytest.approx(2.0 * 0.05 / u_ref)
+    # 400 s of a T = 0.5 s process: ~800 independent samples, so the std to ~3 %
+    assert f.std() == pytest.approx(turb.sigma, rel=0.1)
+    lag = int(turb.tau / dt)
+    rho = np.corrcoef(f[:-lag], f[lag:])[0, 1]
+    assert rho == pytest.approx(math.exp(-1.0), abs=0.1)
+    # the same seed continued in pieces gives the same series
+    again = SyntheticTurbulence()
+    again.start(u_star=0.05, d50=0.005, dt=dt, seed=3)
+    np.testing.assert_array_equal(np.concatenate([again.next(1000), again.next(2000)]), f[:3000])
+
+
+def test_patch_runs_are_deterministic_for_a_seed():
+    bed = small_bed()
+    runs = [Patch(bed, shields=0.08, turbulence="synthetic", amplitude=1.5, seed=7).run(duration=0.03)
+            for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].flux_series, runs[1].flux_series)
+    np.testing.assert_array_equal(runs[0].bed.positions, runs[1].bed.positions)
+    np.testing.assert_array_equal(runs[0].fluctuation, runs[1].fluctuation)
+    other = Patch(bed, shields=0.08, turbulence="synthetic", amplitude=1.5, seed=8).run(duration=0.03)
+    assert not np.array_equal(other.fluctuation, runs[0].fluctuation)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(shields=0.1, shear_velocity=0.05), "not both"),
+    (dict(turbulence="synthetic"), "needs a flow"),
+    (dict(shields=0.1, turbulence="white"), "turbulence"),
+    (dict(shields=0.1, amplitude=-1.0), "amplitude"),
+    (dict(shields=0.1, uniform_flow=0.3), "uniform_flow"),
+    (dict(shields=0.1, shelter_eta=0.0), "shelter_eta"),
+    (dict(shields=0.1, advection_velocity=-1.0), "advection_velocity"),
+    (dict(shields=0.1, drag_evaluation="top"), "drag_evaluation"),
+])
+def test_bad_flow_input_names_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Patch(small_bed(), **kwargs)
+
+
+def test_still_bed_under_weak_steady_flow_costs_no_retests():
+    """tau* = 0.005: nothing moves; after the first test of every resting grain, steady flow re-tests none."""
+    patch = Patch(small_bed(), shields=0.005)
+    first = patch.run(duration=0.01)
+    assert first.moving_series.max() == 0
+    res = patch.run(duration=0.05)
+    assert res.diagnostics["rest_retests"] == 0
+    assert res.flux == 0.0 and res.einstein_number == 0.0
