@@ -66,12 +66,15 @@ def main(argv=None):
     fresh = Patch(bed, dt=1e-3)
     w_test, res_t = time_run(fresh, 1e-3)
     tests = res_t.diagnostics["rest_retests"]
-    rows.append(("REST re-test when forcing changes (one step, every resting grain)", tests, w_test,
-                 f"{w_test / tests * 1e9:.3g} ns per test", (w_test / tests) / per_step))
+    # the same one-step run with nothing to re-test: what the result's statistics cost
+    w_base, _ = time_run(fresh, 1e-3)
+    cost_test = max(w_test - w_base, 0.0) / tests
+    rows.append(("REST re-test when forcing changes (one step, every resting grain)", tests, w_test - w_base,
+                 f"{cost_test * 1e9:.3g} ns per test", cost_test / per_step))
     print("| grains | count | wall (s) | rate | cost / moving grain-step |")
     print("|---|---|---|---|---|")
     for name, n, w, rate, rel in rows:
-        print(f"| {name} | {n} | {w:.3f} | {rate} | {rel:.3g} |")
+        print(f"| {name} | {n} | {w:.4f} | {rate} | {rel:.3g} |")
     print(f"\nmoving grain: {per_substep * 1e6:.2f} us per grain-sub-step, {per_step * 1e6:.2f} us per "
           f"grain-step; {n_buried} of the {n_rest} resting grains are buried (cost as resting: zero work)")
 

@@ -24,7 +24,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "d50", "seed", "dt", "spinup", "duration", "datum_offset", "ks_over_d50", "shelter", "shelter_eta",
           "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
-          "stick_moving"]
+          "stick_moving", "visible_grain_velocity", "settled"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -38,6 +38,9 @@ def run_one(args, shields, amplitude, turbulence):
     t0 = time.perf_counter()
     res = patch.run(duration=args.duration, spinup=args.spinup, progress=args.progress)
     wall = time.perf_counter() - t0
+    if args.netcdf:
+        name = f"{args.out.stem}_tau{shields:g}_A{amplitude:g}_dt{patch.dt:g}.nc"
+        res.to_netcdf(args.out.parent / name)
     pockets = res.pocket_angle_statistics()
     near = int(np.argmin(np.abs(pockets["size_class"].values - 1.0)))
     return {"shields": shields, "amplitude": amplitude, "turbulence": turbulence or "none",
@@ -50,7 +53,8 @@ def run_one(args, shields, amplitude, turbulence):
             "moving_fraction": res.moving_fraction, "entrainment_rate": res.entrainment_rate,
             "pocket_median_d50": float(pockets["median"][near]), "pocket_p16_d50": float(pockets["p16"][near]),
             "pocket_p84_d50": float(pockets["p84"][near]), "wall_s": wall,
-            "grain_substeps": res.diagnostics["grain_substeps"], "stick_moving": res.diagnostics["stick_moving"]}
+            "grain_substeps": res.diagnostics["grain_substeps"], "stick_moving": res.diagnostics["stick_moving"],
+            "visible_grain_velocity": res.visible_grain_velocity, "settled": res.diagnostics["settled"]}
 
 
 def main(argv=None):
@@ -76,6 +80,7 @@ def main(argv=None):
     p.add_argument("--shelter-decay", type=float, default=2.0)
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
+    p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")
     args = p.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     new = not args.out.exists()

@@ -8,7 +8,13 @@
   above ``z_d + z0``; a resting grain that is not exposed is *buried*.
 * **Sheltering** — the velocity behind and below the tops of upstream grains is
   reduced by ``S_j(z) = 1 - (1 - s0) w clip(eta / eta_s, 0, 1) exp(-xi / lambda)``
-  (§3.3); grain ``i`` feels ``min_j S_j``.  Each term is stored as the triple
+  (§3.3); grain ``i`` feels ``min_j S_j``.  The lateral weight ``w`` is the
+  part of grain ``i``'s width that lies in ``j``'s wake, the overlap of
+  ``[y_i - r_i, y_i + r_i]`` and ``[y_j - r_j, y_j + r_j]`` over ``2 r_i``
+  [choice]: it is §3.3's ``1 - |dy| / (r_i + r_j)`` for grains of one size, but a
+  small grain no longer shades the whole width of a big one behind it (with
+  §3.3's form the exposure factor of the coarsest grains fell below that of
+  D50, against the paper's Fig. 10; see docs/calibration.md).  Each term is stored as the triple
   ``(top_j, eta_s D_j, a_j)`` with ``a_j = (1 - s0) w exp(-xi / lambda)``, so that
   ``S_j(z) = 1 - a_j clip((top_j - z) / (eta_s D_j), 0, 1)``.  Only grains in
   contact with the bed shelter (a grain in free flight does not), and the
@@ -167,7 +173,9 @@ def shelter_terms(i, pos, radii, state, length, width, levels, cz0, head, nxt, b
         dx = min_image(pos[i, 0] - pos[j, 0], length)
         if dx <= 0.0 or dx > reach * dj:
             continue
-        w = 1.0 - abs(min_image(pos[i, 1] - pos[j, 1], width)) / (ri + rj)
+        # the part of i's width in j's wake: 1 - |dy| / (r_i + r_j) for equal grains
+        dy = abs(min_image(pos[i, 1] - pos[j, 1], width))
+        w = (min(ri, dy + rj) - max(-ri, dy - rj)) / (2.0 * ri)
         if w <= 0.0:
             continue
         a = (1.0 - s0) * w * math.exp(-max(0.0, dx - ri - rj) / dj / decay)

@@ -103,14 +103,15 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
     vp2 = vy * vy + vz * vz
     mid = 0.5 * (0.5 * math.pi + t_lo)
     span = 0.5 * (0.5 * math.pi - t_lo)
-    n_nodes = 1 if centre_only else 4
+    # a uniform stream is the same at every height: one node is exact
+    n_nodes = 1 if centre_only or kind == FLOW_UNIFORM else 4
     ax = 0.0
     ay = 0.0
     az = 0.0
     sq = 0.0
     wsum = 0.0
     for k in range(n_nodes):
-        if centre_only:
+        if n_nodes == 1:
             z = zc
             w = 1.0
         else:

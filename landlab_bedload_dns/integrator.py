@@ -92,13 +92,14 @@ N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
- C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED) = range(12)
-N_COUNTS = 12
+ C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
+ C_LOSSES) = range(14)
+N_COUNTS = 14
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
-               "stalled_substeps", "events_not_logged", "settled")
+               "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -121,6 +122,8 @@ _MAX_EVENTS = 16
 _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
+_VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
+_N_SERIES = 5          # per-step series columns before the size fractions
 
 
 # ------------------------------------------------------------------ states
@@ -912,6 +915,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
                                            supports, par, length, width, h)
             log_event(events, nev, counts, t_event, i, st, new, x, partner)
         elif code == _LOSS:
+            counts[C_LOSSES] += 1
             k = 0
             if partner == 1:
                 ids[0] = ca
@@ -922,10 +926,10 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
                                        par, length, width, h)
             log_event(events, nev, counts, t_event, i, st, new, x, -1)
-        else:
-            resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts, supports,
-                           gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events, nev,
-                           ids, centres, rsum)
+        elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
+                                supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
+                                nev, ids, centres, rsum):
+            return OK       # the partner moves away: wait for it, the rest of this sub-step
         if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)
             return OK
@@ -936,7 +940,13 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
 @njit(cache=True)
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum):
-    """Resolve the impact of moving grain ``i`` on grain ``m`` (PHYSICS.md §4, Collisions)."""
+    """Resolve the impact of moving grain ``i`` on grain ``m`` (PHYSICS.md §4, Collisions).
+
+    Returns False, changing nothing, when ``m`` is a moving grain the pair
+    separates from: grains are advanced one after another, so ``m`` may
+    already stand at the end of the sub-step while ``i`` is still at its start,
+    and the overlap ahead of ``i`` is one of time, not of motion.
+    """
     cm = image_near(m, x, pos, length, width)
     n = unit(sub(x, cm))
     moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
@@ -955,7 +965,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         closing = -(dot(fi, n) / mi - dot(fm, n) / mm) * t_left
         v_sep = max(e * max(vn, 0.0), closing, 0.0)
         if vn + v_sep <= 0.0:
-            return
+            counts[C_SEPARATING] += 1
+            return False
         j_imp = (vn + v_sep) / (1.0 / mi + 1.0 / mm)
         vi_new = add_scaled(v, j_imp / mi, n)
         vm_new = add_scaled(vm, -j_imp / mm, n)
@@ -982,7 +993,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                     log_event(events, nev, counts, t, g, sg, new, xg, i if g == m else m)
                 if new == REST:
                     set_moving(g, False, moving, slot, nmov)
-        return
+        return True
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
@@ -1016,6 +1027,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
                                width, h)
     log_event(events, nev, counts, t, i, st, new, x, m)
+    return True
 
 
 # ------------------------------------------------------------------ the step
@@ -1224,6 +1236,60 @@ def settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, leng
 
 
 @njit(cache=True)
+def static_thresholds(grains, pos, state, supports, gconst, par, length, width, u_lo, u_hi, iters, out):
+    """Shear velocity at which each REST grain in ``grains`` first fails its REST test in steady flow.
+
+    Bisection in ``log u*`` on ``[u_lo, u_hi]`` (``iters`` halvings) with the
+    grain's current supports, exposure and sheltering; ``out`` gets ``u_lo``
+    for a grain that fails already there and ``inf`` for one that holds at ``u_hi``.
+    """
+    m = supports.shape[1]
+    centres = np.empty((m, 3))
+    rsum = np.empty(m)
+    forces = np.empty(m)
+    p = par.copy()
+    for q in range(grains.shape[0]):
+        i = grains[q]
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        k = 0
+        for s in range(m):
+            j = supports[i, s]
+            if j < 0:
+                break
+            if is_stationary(state[j]):
+                c = image_near(j, x, pos, length, width)
+                for a in range(3):
+                    centres[k, a] = c[a]
+                rsum[k] = gconst[i, G_R] + gconst[j, G_R]
+                k += 1
+        saved = gconst[i, G_FACTOR]
+        gconst[i, G_FACTOR] = 1.0
+        lo = math.log(u_lo)
+        hi = math.log(u_hi)
+        p[P_USTAR] = u_hi
+        st, _, _ = quasi_static_motion(x, centres, rsum, k, force_on(i, x, (0.0, 0.0, 0.0), gconst, p), forces)
+        if st == REST or st < 0:
+            out[q] = math.inf
+        else:
+            p[P_USTAR] = u_lo
+            st, _, _ = quasi_static_motion(x, centres, rsum, k, force_on(i, x, (0.0, 0.0, 0.0), gconst, p), forces)
+            if st != REST and st >= 0:
+                out[q] = u_lo
+            else:
+                for _it in range(iters):
+                    mid = 0.5 * (lo + hi)
+                    p[P_USTAR] = math.exp(mid)
+                    st, _, _ = quasi_static_motion(x, centres, rsum, k, force_on(i, x, (0.0, 0.0, 0.0), gconst, p),
+                                                   forces)
+                    if st == REST or st < 0:
+                        lo = mid
+                    else:
+                        hi = mid
+                out[q] = math.exp(hi)
+        gconst[i, G_FACTOR] = saved
+
+
+@njit(cache=True)
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
     worst = 0.0
@@ -1243,9 +1309,10 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
     """Advance the patch ``n_steps`` steps of ``dt``.
 
     After step k, ``series[k]`` holds the flux ``q = sum V_i v_x,i / (L W)``
-    (m**2/s), the number of moving grains, the sum of their ``v_x`` (m/s) and,
-    from column 3 on, ``q`` of each size fraction (``fraction[i]`` the
-    fraction of grain ``i``).
+    (m**2/s), the number of moving grains and the sum of their ``v_x`` (m/s),
+    the same two for the grains moving downstream faster than ``0.1 u*``
+    (what a camera sees moving) and, from column 5 on, ``q`` of each size
+    fraction (``fraction[i]`` the fraction of grain ``i``).
 
     ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
     (read only when the amplitude ``par[P_AMP]`` is not zero).
@@ -1263,6 +1330,7 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
     rsum = np.empty(MAX_SUPPORTS)
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
+    v_visible = _VISIBLE_SPEED * par[P_USTAR]
     t = t0
     for step in range(n_steps):
         if par[P_AMP] != 0.0:
@@ -1298,15 +1366,22 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)
         q_sum = 0.0
         v_sum = 0.0
-        for c in range(3, series.shape[1]):
+        n_fast = 0
+        v_fast = 0.0
+        for c in range(_N_SERIES, series.shape[1]):
             series[step, c] = 0.0
         for q in range(nmov[0]):
             i = moving[q]
             qi = gconst[i, G_VOL] * vel[i, 0] / area
             q_sum += qi
             v_sum += vel[i, 0]
-            series[step, 3 + fraction[i]] += qi
+            if vel[i, 0] > v_visible:
+                n_fast += 1
+                v_fast += vel[i, 0]
+            series[step, _N_SERIES + fraction[i]] += qi
         series[step, 0] = q_sum
         series[step, 1] = nmov[0]
         series[step, 2] = v_sum
+        series[step, 3] = n_fast
+        series[step, 4] = v_fast
     return OK, n_steps, -1

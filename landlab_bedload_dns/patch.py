@@ -45,8 +45,8 @@ DATUM_TOLERANCE = 0.01
 _EVENT_LOG = 20000
 _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 # columns of the per-step series written by the kernel
-_S_Q, _S_NMOV, _S_VX = 0, 1, 2
-_N_SERIES = 3
+_S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST = range(5)
+_N_SERIES = kern._N_SERIES
 
 
 class Patch:
@@ -344,6 +344,28 @@ class Patch:
                                      self._par[P_ZD], self._par[P_Z0], g[i], kern.G_SHEL, int(g[i, kern.G_NSHEL]))
         return out
 
+    def critical_shields(self):
+        """Static critical Shields number of every exposed REST grain (NaN for the others).
+
+        The steady-flow ``tau*`` at which the grain, with its present supports,
+        exposure and sheltering, first fails its REST test (bisection to 1e-6
+        in ``u*``); ``inf`` where it still holds at ``tau* = 10``.  The bed is
+        not moved.
+        """
+        if self._par[P_FLOW_KIND] != FLOW_LOG_LAW:
+            raise ValueError("critical_shields needs a log-law flow: build the Patch with shields > 0 or "
+                             "shear_velocity > 0")
+        o = self.options
+        scale = (o.rho_s / o.rho - 1.0) * o.g * self.bed.d50
+        grains = np.nonzero(self.exposed_resting() & (self._gconst[:, kern.G_EXPOSED] > 0))[0]
+        u = np.empty(grains.size)
+        kern.static_thresholds(grains, self.bed.positions, self.bed.state, self.bed.supports, self._gconst,
+                               self._par, self.bed.length, self.bed.width, math.sqrt(1e-4 * scale),
+                               math.sqrt(10.0 * scale), 40, u)
+        out = np.full(self.bed.n_grains, np.nan)
+        out[grains] = u**2 / scale
+        return out
+
     def exposed_resting(self):
         """Mask of the REST grains the flow reaches (top above ``z_d + z0``)."""
         if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
@@ -396,6 +418,8 @@ class PatchResult:
         self.flux_series = series[:, _S_Q].copy()
         self.moving_series = series[:, _S_NMOV].copy()
         self._vx_sum = float(series[:, _S_VX].sum())
+        self._n_fast = float(series[:, _S_NFAST].sum())
+        self._vx_fast = float(series[:, _S_VFAST].sum())
         self.fraction_flux_series = series[:, _N_SERIES:].copy()
         self.class_edges = DEFAULT_CLASS_EDGES.copy()
         self.n_surface = float(n_surface)
@@ -435,6 +459,12 @@ class PatchResult:
         """Mean streamwise velocity of the moving grains over the window (m/s); NaN if none moved."""
         n = self.moving_series.sum()
         return self._vx_sum / n if n > 0 else float("nan")
+
+    @property
+    def visible_grain_velocity(self):
+        """Mean ``v_x`` (m/s) of the grains moving downstream faster than ``0.1 u*``: the grains an
+        observer tracks as moving (Fernandez Luque & van Beek's U_p); NaN if none."""
+        return self._vx_fast / self._n_fast if self._n_fast > 0 else float("nan")
 
     @property
     def moving_fraction(self):
@@ -544,6 +574,8 @@ class PatchResult:
             "amplitude": (self.amplitude, "1", "turbulence amplitude A"),
             "datum": (self.datum, "m", "log-law datum z_d at the end of the run"),
             "mean_grain_velocity": (self.mean_grain_velocity, "m/s", "mean streamwise velocity of moving grains"),
+            "visible_grain_velocity": (self.visible_grain_velocity, "m/s",
+                                       "mean streamwise velocity of grains faster than 0.1 u*"),
             "moving_fraction": (self.moving_fraction, "1", "moving grains per surface grain"),
             "entrainment_rate": (self.entrainment_rate, "1/(m**2 s)", "grains leaving rest per bed area and time"),
         }

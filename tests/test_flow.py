@@ -18,6 +18,7 @@ from landlab_bedload_dns.flow import (
     shelter_factor,
 )
 from landlab_bedload_dns.forces import DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force
+from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
 
 RHO, NU = 1000.0, 1.0e-6
 NO_SHELTER = np.zeros(18)
@@ -100,16 +101,15 @@ def test_sheltering_follows_the_formula():
     expected = 1 - np.clip(eta / 0.5, 0, 1)
     np.testing.assert_allclose(shelter_factor(shelter_pair(), 1, heights), expected, atol=1e-12)
     # a gap of one D_j: exp(-1 / lambda); a lateral offset: w = 1 - |dy| / (r_i + r_j)
-    gap, dy = big, 0.003
+    gap = big
     bed = shelter_pair(dx_gap=gap)
     np.testing.assert_allclose(shelter_factor(bed, 1, heights), 1 - np.clip(eta / 0.5, 0, 1) * math.exp(-0.5),
                                atol=1e-12)
-    bed = shelter_pair(dx_gap=0.0, dy=dy)
-    dx = 0.5 * (big + small)
-    gap_xy = max(0.0, dx - 0.5 * (big + small))
-    w = 1 - dy / (0.5 * (big + small))
-    np.testing.assert_allclose(shelter_factor(bed, 1, heights),
-                               1 - w * np.clip(eta / 0.5, 0, 1) * math.exp(-gap_xy / big / 2.0), atol=1e-12)
+    # a lateral offset: the weight is the part of the small grain's width in the big one's wake,
+    # all of it while |dy| + r_i <= r_j, else the overlap of [-r_i, r_i] and [dy - r_j, dy + r_j]
+    for dy, w in ((0.002, 1.0), (0.003, (0.0025 + 0.002) / 0.005), (0.0055, (0.0025 - 0.0005) / 0.005)):
+        np.testing.assert_allclose(shelter_factor(shelter_pair(dy=dy), 1, heights),
+                                   1 - w * np.clip(eta / 0.5, 0, 1), atol=1e-12)
     # tunable s0: the most a grain is slowed to
     np.testing.assert_allclose(shelter_factor(shelter_pair(), 1, [0.001], s0=0.3), [0.3], atol=1e-12)
 
@@ -243,3 +243,28 @@ def test_still_bed_under_weak_steady_flow_costs_no_retests():
     res = patch.run(duration=0.05)
     assert res.diagnostics["rest_retests"] == 0
     assert res.flux == 0.0 and res.einstein_number == 0.0
+
+
+def test_static_threshold_agrees_with_the_kernel():
+    """The grain with the lowest static critical Shields number stays put just below it and leaves just above."""
+    bed = small_bed()
+    tc = Patch(bed, shields=0.05).critical_shields()
+    assert np.isfinite(tc).sum() > 20 and np.nanmin(tc) > 0
+    i = int(np.nanargmin(tc))
+    below = Patch(bed, shields=0.99 * tc[i]).run(duration=0.002)
+    assert below.bed.state[i] == REST
+    above = Patch(bed, shields=1.01 * tc[i]).run(duration=0.002)
+    left = above.events[(above.events[:, 1] == i) & (above.events[:, 2] == REST)]
+    assert left.shape[0] >= 1 and left[0, 0] == 0.0 and left[0, 3] in (ROLL1, ROLL2, FREE)
+    assert np.all(np.isinf(Patch(bed, shields=0.05, drag=False).critical_shields()[np.isfinite(tc)]))
+
+
+def test_patch_command_writes_a_dataset(tmp_path):
+    from landlab_bedload_dns.cli import main
+
+    out = tmp_path / "p.nc"
+    assert main(["patch", "--shields", "0.05", "--length", "12", "--width", "8", "--layers", "2", "--duration",
+                 "0.01", "--spinup", "0", "--quiet", "--output", str(out)]) == 0
+    with xr.open_dataset(out) as ds:
+        assert float(ds["shields_number"]) == pytest.approx(0.05)
+        assert ds["q"].size == 10 and ds["einstein_number"].attrs["units"] == "1"

@@ -1,0 +1,71 @@
+"""Speed of the reference scene under flow (issue 4): simulated seconds per wall second.
+
+Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints two Markdown tables.
+
+1. The reference bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, seed 1) at tau* = 0.06,
+   0.1 and 0.2, steady (A = 0) and with the synthetic record (A = 1): after a spin-up, the
+   simulated time per wall time of a window, with what a step did on average (moving grains,
+   grain-sub-steps, located events, REST re-tests).
+2. What parts of a step cost at tau* = 0.1 (steady): the same spun-up patch, copied, run over the
+   same window with the moving grains' sheltering update switched off, and with the drag taken at
+   the grain centre instead of four Gauss points.  The differences bound the cost of sheltering
+   and of the profile integration; the rest is contacts and collisions (event location, state
+   changes, REST tests).
+"""
+
+import argparse
+import copy
+import time
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.options import P_CENTRE, P_SHELTER
+
+
+def timed(patch, duration):
+    t0 = time.perf_counter()
+    res = patch.run(duration=duration)
+    return time.perf_counter() - t0, res
+
+
+def per_step(res, name):
+    return res.diagnostics[name] / res.flux_series.size
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args(argv)
+    spinup, window = (0.05, 0.05) if args.quick else (0.3, 0.3)
+    bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
+    Patch(bed, shields=0.1, turbulence="synthetic").run(duration=0.003)      # compile outside timing
+    print("| tau* | flow | simulated s / wall s | moving grains | grain-sub-steps / step | events / step | "
+          "REST re-tests / step |")
+    print("|---|---|---|---|---|---|---|")
+    spun = None
+    for tau in (0.06, 0.1, 0.2):
+        for turb in (None, "synthetic"):
+            patch = Patch(bed, shields=tau, turbulence=turb, amplitude=1.0, seed=1)
+            patch.run(duration=spinup)
+            if tau == 0.1 and turb is None:
+                spun = copy.deepcopy(patch)
+            wall, res = timed(patch, window)
+            print(f"| {tau} | {'A = 1 synthetic' if turb else 'steady'} | {window / wall:.3g} | "
+                  f"{res.moving_series.mean():.0f} | {per_step(res, 'grain_substeps'):.0f} | "
+                  f"{per_step(res, 'event_bisections'):.0f} | {per_step(res, 'rest_retests'):.1f} |", flush=True)
+    print()
+    print("| tau* = 0.1, steady, same spun-up state | wall (s) | relative |")
+    print("|---|---|---|")
+    variants = {"full model": {}, "no sheltering update of moving grains": {P_SHELTER: 0.0},
+                "drag at the grain centre (1 point instead of 4)": {P_CENTRE: 1.0}}
+    base = None
+    for name, changes in variants.items():
+        p = copy.deepcopy(spun)
+        for k, v in changes.items():
+            p._par[k] = v
+        wall, _ = timed(p, window)
+        base = base or wall
+        print(f"| {name} | {wall:.2f} | {wall / base:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
