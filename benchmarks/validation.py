@@ -8,10 +8,12 @@ error, the mean grain velocity, moving fraction, entrainment rate, and the wall 
 
     python benchmarks/validation.py shields --values 0.06 0.1 0.2 --duration 0.5 --spinup 0.3
     python benchmarks/validation.py amplitude --shields 0.05 --values 0 1 2
+    python benchmarks/validation.py shields --values 0.1 --seed 1 2 3 --dt 5e-4   # an ensemble over beds
 """
 
 import argparse
 import csv
+import itertools
 import pathlib
 import time
 
@@ -39,7 +41,7 @@ def run_one(args, shields, amplitude, turbulence):
     res = patch.run(duration=args.duration, spinup=args.spinup, progress=args.progress)
     wall = time.perf_counter() - t0
     if args.netcdf:
-        name = f"{args.out.stem}_tau{shields:g}_A{amplitude:g}_dt{patch.dt:g}.nc"
+        name = f"{args.out.stem}_tau{shields:g}_A{amplitude:g}_dt{patch.dt:g}_seed{args.seed}.nc"
         res.to_netcdf(args.out.parent / name)
     pockets = res.pocket_angle_statistics()
     near = int(np.argmin(np.abs(pockets["size_class"].values - 1.0)))
@@ -69,7 +71,7 @@ def main(argv=None):
     p.add_argument("--layers", type=int, default=4)
     p.add_argument("--sigma-phi", type=float, default=0.5)
     p.add_argument("--d50", type=float, default=0.005)
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=int, nargs="+", default=[1], help="bed (and record) seeds: one run each")
     p.add_argument("--dt", type=float, default=None)
     p.add_argument("--spinup", type=float, default=0.3)
     p.add_argument("--duration", type=float, default=0.5)
@@ -84,7 +86,9 @@ def main(argv=None):
     args = p.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     new = not args.out.exists()
-    for v in args.values:
+    seeds = list(args.seed)
+    for v, seed in itertools.product(args.values, seeds):
+        args.seed = seed
         if args.sweep == "shields":
             row = run_one(args, v, args.amplitude, args.turbulence)
         else:
@@ -97,9 +101,8 @@ def main(argv=None):
                 new = False
             w.writerow(row)
         print(", ".join(f"{k}={row[k]:.4g}" if isinstance(row[k], float) else f"{k}={row[k]}"
-                        for k in ("shields", "amplitude", "q_star", "q_star_stderr", "mean_grain_velocity",
+                        for k in ("shields", "amplitude", "seed", "q_star", "q_star_stderr", "mean_grain_velocity",
                                   "wall_s")), flush=True)
-
 
 if __name__ == "__main__":
     main()

@@ -231,8 +231,10 @@ class TurbulenceRecord:
     """A near-bed streamwise velocity record ``u_m(t)`` (PHYSICS.md §3.2).
 
     Its normalised fluctuation ``f = (u_m - mean(u_m)) / mean(u_m)`` drives the
-    flow: ``U = U0(z) (1 + A f)``.  Patch time 0 is the first sample; the
-    record is resampled to the patch's time step by linear interpolation.
+    flow: ``U = U0(z) (1 + A f)``.  Patch time 0 is the first sample (with
+    frozen advection at ``Uc``, the sample at ``L / Uc``, so that the whole patch
+    has a past); the record is resampled to the patch's time step by linear
+    interpolation.
 
     Parameters
     ----------

@@ -93,13 +93,14 @@ N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES) = range(14)
-N_COUNTS = 14
+ C_LOSSES, C_WAITED) = range(15)
+N_COUNTS = 15
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
-               "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses")
+               "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
+               "waited_substeps")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -901,6 +902,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             # pressed against a moving grain with no room to move: the model has no
             # contact force between moving grains, so the grain waits out the rest of
             # the sub-step rather than exchanging impulses without end
+            counts[C_WAITED] += 1
             return OK
         if code == _IMPACT and stalls > 0 and not partner_moving:
             # no room to move with this velocity: the grain stops among the grains it
@@ -929,6 +931,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
                                 nev, ids, centres, rsum):
+            counts[C_WAITED] += 1
             return OK       # the partner moves away: wait for it, the rest of this sub-step
         if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)

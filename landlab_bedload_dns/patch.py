@@ -506,13 +506,21 @@ class PatchResult:
 
     @property
     def flux_stderr(self):
-        """Batch-means standard error of :attr:`flux` (10 batches)."""
-        q = self.flux_series
-        b = min(10, q.size)
-        if b < 2:
-            return float("nan")
-        means = np.array([c.mean() for c in np.array_split(q, b)])
-        return float(means.std(ddof=1) / np.sqrt(b))
+        """Standard error of :attr:`flux` by blocking (Flyvbjerg & Petersen 1989).
+
+        The series is averaged in blocks of 1, 2, 4, ... steps; the standard
+        error of the block means grows until blocks outlast the correlation
+        time of ``q``.  The largest value over the block lengths that leave at
+        least 8 blocks is returned (conservative; NaN for fewer than 8 steps).
+        """
+        x = np.asarray(self.flux_series, dtype=float)
+        best = float("nan")
+        while x.size >= 8:
+            se = float(x.std(ddof=1) / np.sqrt(x.size))
+            best = se if not best >= se else best
+            n = x.size // 2
+            x = 0.5 * (x[: 2 * n: 2] + x[1: 2 * n: 2])
+        return best
 
     @property
     def einstein_number(self):

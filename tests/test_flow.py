@@ -268,3 +268,38 @@ def test_patch_command_writes_a_dataset(tmp_path):
     with xr.open_dataset(out) as ds:
         assert float(ds["shields_number"]) == pytest.approx(0.05)
         assert ds["q"].size == 10 and ds["einstein_number"].attrs["units"] == "1"
+
+
+def test_lift_is_the_difference_of_top_and_bottom_dynamic_pressure():
+    """1/2 rho C_L A [(U_top - v_x)**2 - (U_bot - v_x)**2], A the exposed area, on a grain at rest."""
+    u_star, z_d, z0, r, cl = 0.07, 0.0, 0.01 / 30, 0.0025, 0.2
+    zc = 0.001
+    args = (zc, r, 0.0, 0.0, 0.0, 1.0, 1, 0.0, u_star, z_d, z0, NO_SHELTER, 0, 0, RHO, NU, 2, 0.76, False)
+    with_lift = fluid_force(*args, cl)
+    without = fluid_force(*args, 0.0)
+    z_bed = max(zc - r, z_d + z0)
+    th = math.asin((z_bed - zc) / r)
+    area = r * r * (math.pi / 2 - th - math.sin(th) * math.cos(th))
+    u_top = float(log_law(zc + r, u_star, z_d, z0))
+    expected = 0.5 * RHO * cl * area * u_top**2          # U = 0 at the bottom of the exposed part
+    assert with_lift[2] - without[2] == pytest.approx(expected, rel=1e-12)
+    assert with_lift[0] == without[0]
+
+
+def test_frozen_turbulence_is_advected_at_uc():
+    """With a finite Uc every exposed grain gets 1 + A f(t - x / Uc) at the start of each step."""
+    t = np.linspace(0.0, 5.0, 5001)
+    u = 1.0 + 0.3 * np.sin(2 * np.pi * 3.0 * t)
+    rec = TurbulenceRecord(t, u)
+    uc, amp, dt = 0.5, 0.8, 1e-3
+    patch = Patch(small_bed(), shields=0.01, turbulence=rec, amplitude=amp, advection_velocity=uc, dt=dt)
+    patch.run(duration=0.02)
+    from landlab_bedload_dns import integrator as kern
+
+    g = patch._gconst
+    exposed = (g[:, kern.G_EXPOSED] > 0) & ~patch.bed.fixed
+    t_step = patch.time - dt
+    lag = patch.bed.length / uc
+    # patch time 0 is record time L / Uc, so that the grain at x = L reads the record's start
+    expected = 1.0 + amp * rec.fluctuation_at(t_step - patch.bed.positions[exposed, 0] / uc + lag)
+    np.testing.assert_allclose(g[exposed, kern.G_FACTOR], expected, atol=1e-9)

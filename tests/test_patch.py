@@ -63,3 +63,24 @@ def test_too_large_a_step_is_refused():
     bed.velocities[0] = [0.0, 0.0, -5.0]
     with pytest.raises(RuntimeError, match="dt"):
         Patch(bed, dt=0.5, max_substeps=10, drag=False).run(duration=1.0)
+
+
+def test_flux_stderr_by_blocking_sees_correlation():
+    """White noise: the plain standard error; a slow AR(1) series: about sqrt((1 + phi) / (1 - phi)) larger."""
+    from landlab_bedload_dns.patch import PatchResult
+
+    rng = np.random.default_rng(0)
+    n = 2**14
+    res = PatchResult.__new__(PatchResult)
+    res.flux_series = rng.standard_normal(n)
+    assert res.flux_stderr == pytest.approx(1 / np.sqrt(n), rel=0.3)
+    phi = 0.9
+    x = np.empty(n)
+    x[0] = 0.0
+    noise = rng.standard_normal(n)
+    for k in range(1, n):
+        x[k] = phi * x[k - 1] + noise[k]
+    res.flux_series = x
+    sigma = 1 / np.sqrt(1 - phi**2)
+    expected = sigma * np.sqrt((1 + phi) / (1 - phi) / n)
+    assert res.flux_stderr == pytest.approx(expected, rel=0.35)
