@@ -86,8 +86,10 @@ from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 # per-grain parameters: columns of ``gconst``.  Besides the constants (radius,
 # volume, mass, added mass, rotational inertia) they hold the grain's forcing:
 # exposed or not, the turbulent factor 1 + A f of this step, the range of
-# factors a resting grain was shown to withstand, and its sheltering terms.
-G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_NSHEL, G_SHEL = range(11)
+# factors a resting grain was shown to withstand, where its sheltering was
+# last computed, and its sheltering terms.
+G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_SX, G_SY, G_SZ, G_NSHEL, G_SHEL = \
+    range(14)
 N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 
 # diagnostic counters: entries of ``counts``
@@ -124,6 +126,7 @@ _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
+_SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _N_SERIES = 5          # per-step series columns before the size fractions
 
 
@@ -1161,6 +1164,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
             gconst[i, G_NSHEL] = k
             for a in range(3 * k):
                 gconst[i, G_SHEL + a] = tmp[a]
+            gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
         if changed and state[i] == REST:
             forget_tested_range(i, gconst)
             if not dirty[i]:
@@ -1341,8 +1345,14 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
         if sheltered:
             for q in range(nmov[0]):
                 i = moving[q]
+                dx = min_image(pos[i, 0] - gconst[i, G_SX], length)
+                dy = min_image(pos[i, 1] - gconst[i, G_SY], width)
+                dz = pos[i, 2] - gconst[i, G_SZ]
+                if dx * dx + dy * dy + dz * dz < (_SHELTER_MOVE * 2.0 * gconst[i, G_R]) ** 2:
+                    continue
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
                                                      nxt, buf, r_max, gconst[i], G_SHEL)
+                gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)

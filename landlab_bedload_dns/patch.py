@@ -146,6 +146,7 @@ class Patch:
         g[:, kern.G_FACTOR] = 1.0
         g[:, kern.G_F_LO] = np.inf
         g[:, kern.G_F_HI] = -np.inf
+        g[:, [kern.G_SX, kern.G_SY, kern.G_SZ]] = np.nan     # sheltering not computed yet
         self._gconst = g
         moving = ~np.isin(bed.state, (REST, FIXED))
         z = bed.positions[:, 2]
