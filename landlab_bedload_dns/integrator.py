@@ -95,14 +95,14 @@ N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES, C_WAITED) = range(15)
-N_COUNTS = 15
+ C_LOSSES, C_WAITED, C_PRESSED) = range(16)
+N_COUNTS = 16
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
-               "waited_substeps")
+               "waited_substeps", "pressed_pairs")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -127,6 +127,7 @@ _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
+_PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
 _N_SERIES = 5          # per-step series columns before the size fractions
 
 
@@ -812,8 +813,9 @@ def restitution(st_number, par):
 
 
 @njit(cache=True)
-def stokes_number(vn, i, gconst, par):
-    return par[P_RHO_S] / par[P_RHO] * vn * 2.0 * gconst[i, G_R] / (9.0 * par[P_NU])
+def stokes_number(vn, diameter, par):
+    """``St = (rho_s / rho) v_n D / (9 nu)``."""
+    return par[P_RHO_S] / par[P_RHO] * vn * diameter / (9.0 * par[P_NU])
 
 
 # ------------------------------------------------------------------ one grain, one sub-step
@@ -959,23 +961,32 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     if moving_partner:
         vm = (vel[m, 0], vel[m, 1], vel[m, 2])
         vn = -dot(sub(v, vm), n)
-        mi = translational_mass(i, gconst)
-        mm = translational_mass(m, gconst)
-        e = restitution(stokes_number(max(vn, 0.0), i, gconst, par), par)
-        # two moving grains pressed together by their forces have no contact force in
-        # the model: the impulse also leaves them separating at the rate at which
-        # those forces would close the gap within the rest of the sub-step
         xm = (pos[m, 0], pos[m, 1], pos[m, 2])
-        fi = force_on(i, x, v, gconst, par)
-        fm = force_on(m, xm, vm, gconst, par)
-        closing = -(dot(fi, n) / mi - dot(fm, n) / mm) * t_left
+        # each grain answers the impulse with the inertia and along the motions its
+        # state allows (a rolling grain's supports take the rest): no energy is made
+        mi = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+        mm = effective_mass(m, state[m], xm, contacts[m, 0], contacts[m, 1], pos, gconst, par, length, width)
+        pn_i = allowed_motion(i, st, x, n, pos, contacts, gconst, length, width)
+        pn_m = allowed_motion(m, state[m], xm, n, pos, contacts, gconst, length, width)
+        w = dot(pn_i, n) / mi + dot(pn_m, n) / mm
+        # the pair's Stokes number takes the harmonic mean diameter: symmetric in i and m
+        d_pair = 4.0 * gconst[i, G_R] * gconst[m, G_R] / (gconst[i, G_R] + gconst[m, G_R])
+        e = restitution(stokes_number(max(vn, 0.0), d_pair, par), par)
+        # two moving grains pressed together by their forces: the impulse also leaves
+        # them separating at the rate at which those forces would close the gap
+        # within the rest of the sub-step
+        a_i = scale(1.0 / mi, allowed_motion(i, st, x, force_on(i, x, v, gconst, par), pos, contacts, gconst, length,
+                                             width))
+        a_m = scale(1.0 / mm, allowed_motion(m, state[m], xm, force_on(m, xm, vm, gconst, par), pos, contacts, gconst,
+                                             length, width))
+        closing = -dot(sub(a_i, a_m), n) * t_left
         v_sep = max(e * max(vn, 0.0), closing, 0.0)
-        if vn + v_sep <= 0.0:
+        if vn + v_sep <= 0.0 or w <= 1e-300:
             counts[C_SEPARATING] += 1
             return False
-        j_imp = (vn + v_sep) / (1.0 / mi + 1.0 / mm)
-        vi_new = add_scaled(v, j_imp / mi, n)
-        vm_new = add_scaled(vm, -j_imp / mm, n)
+        j_imp = (vn + v_sep) / w
+        vi_new = add_scaled(v, j_imp / mi, pn_i)
+        vm_new = add_scaled(vm, -j_imp / mm, pn_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         for a in range(3):
             vel[i, a] = vi_new[a]
@@ -1003,7 +1014,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
-    e = restitution(stokes_number(vn, i, gconst, par), par)
+    e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
     if e > 0.0:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
@@ -1297,6 +1308,98 @@ def static_thresholds(grains, pos, state, supports, gconst, par, length, width, 
 
 
 @njit(cache=True)
+def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
+    """Part of velocity change ``d`` that grain ``g``'s constraints allow (tangent to its supports)."""
+    if st == ROLL1:
+        c = image_near(contacts[g, 0], x, pos, length, width)
+        return tangential_part(d, unit(sub(x, c)))
+    if st == ROLL2:
+        c1 = image_near(contacts[g, 0], x, pos, length, width)
+        c2 = image_near(contacts[g, 1], x, pos, length, width)
+        xo, a_hat, xi, _ = groove_frame(c1, c2, gconst[g, G_R] + gconst[contacts[g, 0], G_R],
+                                        gconst[g, G_R] + gconst[contacts[g, 1], G_R])
+        t_hat = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
+        return scale(dot(d, t_hat), t_hat)
+    return d
+
+
+@njit(cache=True)
+def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, cand,
+                          moving, nmov, pi, pj, pn, pk, plam, counts):
+    """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
+
+    Pairs of moving grains that touch and do not approach faster than their
+    accelerations would close in ``h`` (resting contacts, not impacts) get
+    non-negative impulses along their normals such that, at the middle of the
+    sub-step, no pair approaches: ``u_n + a_n h / 2 >= 0``.  Each impulse acts on
+    the motions the grain's constraints allow.  Impacts are left to the events.
+    """
+    m_pairs = 0
+    r_tol = _TOUCH_TOL
+    for q in range(nmov[0]):
+        i = moving[q]
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        ri = gconst[i, G_R]
+        reach = ri * (1.0 + 2.0 * r_tol)
+        nc = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+        for c in range(nc):
+            j = cand[c]
+            if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0]:
+                continue
+            cj = image_near(j, x, pos, length, width)
+            d = sub(x, cj)
+            dist = norm(d)
+            if dist - ri - gconst[j, G_R] > r_tol * min(ri, gconst[j, G_R]):
+                continue
+            n = scale(1.0 / dist, d)
+            xj = (pos[j, 0], pos[j, 1], pos[j, 2])
+            vi = (vel[i, 0], vel[i, 1], vel[i, 2])
+            vj = (vel[j, 0], vel[j, 1], vel[j, 2])
+            mi = effective_mass(i, state[i], x, contacts[i, 0], contacts[i, 1], pos, gconst, par, length, width)
+            mj = effective_mass(j, state[j], xj, contacts[j, 0], contacts[j, 1], pos, gconst, par, length, width)
+            ai = scale(1.0 / mi, allowed_motion(i, state[i], x, force_on(i, x, vi, gconst, par), pos, contacts,
+                                                gconst, length, width))
+            aj = scale(1.0 / mj, allowed_motion(j, state[j], xj, force_on(j, xj, vj, gconst, par), pos, contacts,
+                                                gconst, length, width))
+            a_n = dot(sub(ai, aj), n)
+            u_n = dot(sub(vi, vj), n)
+            if u_n < -abs(a_n) * h - 1e-9:
+                continue                # an impact: the events handle it, with restitution
+            wi = dot(allowed_motion(i, state[i], x, n, pos, contacts, gconst, length, width), n) / mi
+            wj = dot(allowed_motion(j, state[j], xj, n, pos, contacts, gconst, length, width), n) / mj
+            if wi + wj <= 1e-300:
+                continue
+            pi[m_pairs] = i
+            pj[m_pairs] = j
+            pn[m_pairs, 0], pn[m_pairs, 1], pn[m_pairs, 2] = n
+            pk[m_pairs, 0] = 0.5 * a_n * h
+            pk[m_pairs, 1] = mi
+            pk[m_pairs, 2] = mj
+            pk[m_pairs, 3] = wi + wj
+            plam[m_pairs] = 0.0
+            m_pairs += 1
+    for _it in range(_PRESS_ITERS):
+        for p in range(m_pairs):
+            i = pi[p]
+            j = pj[p]
+            n = (pn[p, 0], pn[p, 1], pn[p, 2])
+            u = (vel[i, 0] - vel[j, 0]) * n[0] + (vel[i, 1] - vel[j, 1]) * n[1] + (vel[i, 2] - vel[j, 2]) * n[2]
+            lam = max(0.0, plam[p] - (u + pk[p, 0]) / pk[p, 3])
+            dl = lam - plam[p]
+            if dl == 0.0:
+                continue
+            plam[p] = lam
+            xi_ = (pos[i, 0], pos[i, 1], pos[i, 2])
+            xj_ = (pos[j, 0], pos[j, 1], pos[j, 2])
+            di = scale(dl / pk[p, 1], allowed_motion(i, state[i], xi_, n, pos, contacts, gconst, length, width))
+            dj = scale(-dl / pk[p, 2], allowed_motion(j, state[j], xj_, n, pos, contacts, gconst, length, width))
+            for a in range(3):
+                vel[i, a] += di[a]
+                vel[j, a] += dj[a]
+    counts[C_PRESSED] += m_pairs
+
+
+@njit(cache=True)
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
     worst = 0.0
@@ -1332,6 +1435,13 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
     cand = np.empty(n, dtype=np.int64)
     work = np.empty(n, dtype=np.int64)
     slow = np.zeros(n, dtype=np.bool_)
+    keys = np.empty(n)
+    max_pairs = 8 * n
+    pair_i = np.empty(max_pairs, dtype=np.int64)
+    pair_j = np.empty(max_pairs, dtype=np.int64)
+    pair_n = np.empty((max_pairs, 3))
+    pair_k = np.empty((max_pairs, 4))
+    pair_lam = np.empty(max_pairs)
     ids = np.empty(MAX_SUPPORTS, dtype=np.int64)
     centres = np.empty((MAX_SUPPORTS, 3))
     rsum = np.empty(MAX_SUPPORTS)
@@ -1361,9 +1471,16 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
         h = dt / n_sub
         for sub_i in range(n_sub):
             counts[C_SUBSTEPS] += 1
+            press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
+                                  cand, moving, nmov, pair_i, pair_j, pair_n, pair_k, pair_lam, counts)
             nm = nmov[0]
+            # grains ahead first: a grain that follows another meets it where it
+            # already is at the end of the sub-step
             for q in range(nm):
-                work[q] = moving[q]
+                keys[q] = -pos[moving[q], 0]
+            order = np.argsort(keys[:nm])
+            for q in range(nm):
+                work[q] = moving[order[q]]
             for q in range(nm):
                 i = work[q]
                 if slot[i] < 0:

@@ -161,8 +161,8 @@ def test_head_on_collision_conserves_momentum():
     assert res.diagnostics["rebound_moving"] == 1
     p1 = mass @ res.bed.velocities
     np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
-    # restitution from the Stokes number of the relative normal speed (grain 0's size)
-    st = stokes(0.5, d1)
+    # restitution from the Stokes number of the relative normal speed, harmonic mean diameter
+    st = stokes(0.5, 2 * d1 * d2 / (d1 + d2))
     e = 0.8 * (1 - 105 / st)
     rel = res.bed.velocities[1, 0] - res.bed.velocities[0, 0]
     assert rel == pytest.approx(e * 0.5, rel=1e-9)
