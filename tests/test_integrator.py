@@ -265,3 +265,20 @@ def test_cloud_settles_without_overlap_or_loss():
 @pytest.mark.slow
 def test_dense_cloud_of_2000_settles_without_overlap_or_loss():
     settle_cloud(2000, 1.0, length=0.2, width=0.1, spacing=1.1)
+
+
+def test_a_moving_grain_pushes_the_one_ahead():
+    """A small grain touching the back of a big one in a uniform stream (no gravity) is dragged harder per
+    unit inertia; pushing the big one, the pair moves as one: same speed, touching all along."""
+    d_small, d_big, u = 0.004, 0.008, 0.3
+    x_big = 0.05
+    bed = GrainBed.from_arrays([[x_big - 0.5 * (d_small + d_big), 0.05, 0.05], [x_big, 0.05, 0.05]],
+                               [d_small, d_big], [False, False], 0.2, 0.1)
+    res = Patch(bed, g=0.0, uniform_flow=u, dt=1e-3).run(duration=0.2, record_every=1)
+    v = np.array(res.records["velocity"])[:, :, 0]
+    pos = np.array(res.records["position"])
+    gap = np.abs(pos[:, 1, 0] - pos[:, 0, 0]) - 0.5 * (d_small + d_big)
+    assert res.diagnostics["pressed_pairs"] > 0
+    assert np.all(gap > -1e-6 * d_small) and np.all(gap < 1e-3 * d_small)      # together all along
+    np.testing.assert_allclose(v[-1, 0], v[-1, 1], rtol=1e-3)
+    assert 0.0 < v[-1, 1] < u
