@@ -571,6 +571,24 @@ def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, id
 
 
 @njit(cache=True)
+def stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum):
+    """The supports of grain ``i`` (at ``x``) that still stand: ids, nearest-image centres, contact distances."""
+    k = 0
+    for s in range(supports.shape[1]):
+        j = supports[i, s]
+        if j < 0:
+            break
+        if is_stationary(state[j]):
+            c = image_near(j, x, pos, length, width)
+            ids[k] = j
+            for a in range(3):
+                centres[k, a] = c[a]
+            rsum[k] = gconst[i, G_R] + gconst[j, G_R]
+            k += 1
+    return k
+
+
+@njit(cache=True)
 def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     """Grain ``i`` rests on ``ids[:k]`` (the REST test passed at this step's factor)."""
     forget_tested_range(i, gconst)
@@ -1065,18 +1083,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
             continue
         counts[C_RETESTS] += 1
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
-        k = 0
-        for s in range(m):
-            j = supports[i, s]
-            if j < 0:
-                break
-            if is_stationary(state[j]):
-                c = image_near(j, x, pos, length, width)
-                ids[k] = j
-                for a in range(3):
-                    centres[k, a] = c[a]
-                rsum[k] = gconst[i, G_R] + gconst[j, G_R]
-                k += 1
+        k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, k, f, forces)
         if st == REST or st < 0:
@@ -1264,22 +1271,13 @@ def static_thresholds(grains, pos, state, supports, gconst, par, length, width, 
     m = supports.shape[1]
     centres = np.empty((m, 3))
     rsum = np.empty(m)
+    ids = np.empty(m, dtype=np.int64)
     forces = np.empty(m)
     p = par.copy()
     for q in range(grains.shape[0]):
         i = grains[q]
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
-        k = 0
-        for s in range(m):
-            j = supports[i, s]
-            if j < 0:
-                break
-            if is_stationary(state[j]):
-                c = image_near(j, x, pos, length, width)
-                for a in range(3):
-                    centres[k, a] = c[a]
-                rsum[k] = gconst[i, G_R] + gconst[j, G_R]
-                k += 1
+        k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
         saved = gconst[i, G_FACTOR]
         gconst[i, G_FACTOR] = 1.0
         lo = math.log(u_lo)
