@@ -44,7 +44,7 @@ from .contacts import (
     tangential_part,
     unit,
 )
-from .flow import FLOW_LOG_LAW, SHELTER_TERMS, shelter_terms
+from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
 from .options import (
     P_AMP,
@@ -61,6 +61,7 @@ from .options import (
     P_FL_DT,
     P_FL_T0,
     P_FLOW_KIND,
+    P_FLUID_ACC,
     P_GX,
     P_GY,
     P_GZ,
@@ -86,10 +87,11 @@ from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 # per-grain parameters: columns of ``gconst``.  Besides the constants (radius,
 # volume, mass, added mass, rotational inertia) they hold the grain's forcing:
 # exposed or not, the turbulent factor 1 + A f of this step, the range of
-# factors a resting grain was shown to withstand, where its sheltering was
-# last computed, and its sheltering terms.
-G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_SX, G_SY, G_SZ, G_NSHEL, G_SHEL = \
-    range(14)
+# factors a resting grain was shown to withstand, the factor's rate of change
+# (for the fluid-acceleration force), where its sheltering was last computed,
+# and its sheltering terms.
+(G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_DFACTOR, G_SX, G_SY, G_SZ, G_NSHEL,
+ G_SHEL) = range(15)
 N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 
 # diagnostic counters: entries of ``counts``
@@ -153,6 +155,11 @@ def force_on(i, x, v, gconst, par):
         fx += dx
         fy += dy
         fz += dz
+        if par[P_FLUID_ACC] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW:
+            # (1 + C_m) rho V dU/dt at the centre, dU/dt = U0 S d(1 + A f)/dt
+            u_c = profile_velocity(x[2], 1, 0.0, par[P_USTAR], par[P_ZD], par[P_Z0]) * \
+                shelter_at(x[2], gconst[i], G_SHEL, int(gconst[i, G_NSHEL]))
+            fx += (par[P_RHO] * vol + gconst[i, G_MADD]) * u_c * gconst[i, G_DFACTOR]
     return (fx, fy, fz)
 
 
@@ -1129,13 +1136,21 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
     """
     amp = par[P_AMP]
     inv_uc = par[P_INV_UC]
-    f_uniform = 1.0 + amp * turbulence_at(t, fluct, par)
+    dt = par[P_FL_DT]
+    accelerating = par[P_FLUID_ACC] > 0.0
     for i in range(pos.shape[0]):
         if state[i] == FIXED or gconst[i, G_EXPOSED] == 0.0:
             continue
-        f = f_uniform if inv_uc == 0.0 else 1.0 + amp * turbulence_at(t - pos[i, 0] * inv_uc, fluct, par)
-        gconst[i, G_FACTOR] = f
-        if state[i] == REST and not (gconst[i, G_F_LO] <= f <= gconst[i, G_F_HI]):
+        tau = t - pos[i, 0] * inv_uc
+        f = turbulence_at(tau, fluct, par)
+        gconst[i, G_FACTOR] = 1.0 + amp * f
+        if accelerating:
+            gconst[i, G_DFACTOR] = amp * (turbulence_at(tau + dt, fluct, par) - f) / dt
+        if state[i] != REST:
+            continue
+        if accelerating:
+            forget_tested_range(i, gconst)   # two changing parameters: no range to trust
+        if not (gconst[i, G_F_LO] <= gconst[i, G_FACTOR] <= gconst[i, G_F_HI]):
             mark_dirty(i, dirty, dirty_list, ndirty)
 
 

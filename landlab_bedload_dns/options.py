@@ -34,7 +34,8 @@ MODES = {"roll": 0, "slide": 1}
  P_DECAY, P_REACH, P_INV_UC) = range(26)
 # the flow's state, written by the Patch: kind, u*, datum, z0, amplitude, turbulence grid
 (P_FLOW_KIND, P_USTAR, P_ZD, P_Z0, P_AMP, P_FL_T0, P_FL_DT) = range(26, 33)
-N_PARAMS = 33
+P_FLUID_ACC = 33
+N_PARAMS = 34
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +68,10 @@ class PhysicsOptions:
         Lift ``1/2 rho C_L A [(U_top - v_x)**2 - (U_bot - v_x)**2]``; off by default.
     lift_coefficient : float
         ``C_L`` (0.2, Wiberg & Smith 1985).
+    fluid_acceleration : bool
+        The force ``(1 + C_m) rho V dU/dt`` of the accelerating fluid (turbulent
+        records only, at the grain centre); off by default.  With it on, every
+        exposed resting grain is re-tested at every step.
     datum_offset : float
         Depth of the log-law datum below the mean crest, in D50 [calibrated].
     ks_over_d50 : float
@@ -108,6 +113,7 @@ class PhysicsOptions:
     drag_evaluation: str = "profile"
     lift: bool = False
     lift_coefficient: float = 0.2
+    fluid_acceleration: bool = False
     datum_offset: float = DATUM_OFFSET
     ks_over_d50: float = KS_OVER_D50
     shelter: bool = True
@@ -137,7 +143,7 @@ class PhysicsOptions:
             raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
         one_of("mode", self.mode, MODES)
         non_negative("added_mass_coefficient", self.added_mass_coefficient)
-        for name in ("drag", "lift", "shelter"):
+        for name in ("drag", "lift", "shelter", "fluid_acceleration"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         one_of("drag_law", self.drag_law, DRAG_LAWS)
@@ -202,4 +208,5 @@ class PhysicsOptions:
         a[P_DECAY], a[P_REACH] = self.shelter_decay, self.shelter_reach
         a[P_INV_UC] = 1.0 / self.advection_velocity
         a[P_FL_DT] = 1.0
+        a[P_FLUID_ACC] = 1.0 if self.fluid_acceleration else 0.0
         return a

@@ -303,3 +303,32 @@ def test_frozen_turbulence_is_advected_at_uc():
     # patch time 0 is record time L / Uc, so that the grain at x = L reads the record's start
     expected = 1.0 + amp * rec.fluctuation_at(t_step - patch.bed.positions[exposed, 0] / uc + lag)
     np.testing.assert_allclose(g[exposed, kern.G_FACTOR], expected, atol=1e-9)
+
+
+def test_fluid_acceleration_force():
+    """(1 + C_m) rho V dU/dt at the grain centre, with dU/dt = U0(z_c) S(z_c) A df/dt of the record."""
+    from landlab_bedload_dns import integrator as kern
+    from landlab_bedload_dns.flow import shelter_at
+    from landlab_bedload_dns.options import P_FLUID_ACC
+
+    t = np.linspace(0.0, 5.0, 501)
+    rec = TurbulenceRecord(t, 1.0 + 0.1 * t)                  # df/dt = 0.1 / mean(u) = 0.08 1/s
+    amp = 1.5
+    patch = Patch(small_bed(), shields=0.01, turbulence=rec, amplitude=amp, fluid_acceleration=True)
+    patch.run(duration=0.003)
+    g, par = patch._gconst, patch._par
+    centre_in_flow = patch.bed.positions[:, 2] > patch.datum + 2 * par[kern.P_Z0]
+    i = int(np.nonzero((g[:, kern.G_EXPOSED] > 0) & (patch.bed.state == REST) & centre_in_flow)[0][0])
+    x = tuple(patch.bed.positions[i])
+    zero = (0.0, 0.0, 0.0)
+    with_acc = kern.force_on(i, x, zero, g, par)
+    off = par.copy()
+    off[P_FLUID_ACC] = 0.0
+    without = kern.force_on(i, x, zero, g, off)
+    vol = np.pi / 6 * patch.bed.diameters[i] ** 3
+    u_c = float(log_law(x[2], patch.shear_velocity, patch.datum, par[kern.P_Z0])) * \
+        shelter_at(x[2], g[i], kern.G_SHEL, int(g[i, kern.G_NSHEL]))
+    expected = 1.5 * RHO * vol * u_c * amp * 0.1 / np.mean(1.0 + 0.1 * t)
+    assert u_c > 0 and g[i, kern.G_DFACTOR] == pytest.approx(amp * 0.1 / np.mean(1.0 + 0.1 * t), rel=1e-9)
+    assert with_acc[0] - without[0] == pytest.approx(expected, rel=1e-9)
+    assert with_acc[1:] == without[1:]
