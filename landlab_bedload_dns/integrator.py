@@ -1,18 +1,22 @@
 """The time-step kernel and grain state machine (numba; PHYSICS.md §4-§5).
 
-One step reads as a pipeline of stages, each a function of its own:
+One step reads as a pipeline of stages, each a function of its own
+(:func:`run_steps`):
 
 1. :func:`retest_resting` — REST grains whose forcing or supports changed are
    re-tested; those that fail start moving (ROLL2, ROLL1 or FREE).
 2. :func:`substep_count` — the step is split into sub-steps so that no grain
-   moves more than ``c D_min`` in one.
-3. :func:`advance_grain` for every moving grain, sub-step by sub-step:
-   integrate its state (:func:`integrate`), locate the first event on the
-   way (impact, contact loss, floor) by bisection on the step fraction,
-   resolve it (:func:`resolve_impact`, :func:`choose_moving_motion`) and go on
-   with the rest of the sub-step.
+   moves more than ``c D_min`` in one.  Before both, :func:`update_factors`
+   (turbulence) and :func:`compute_shelter` (moving grains) update the forcing.
+3. Each sub-step: contact impulses between touching moving grains
+   (:func:`press_moving_contacts`), then :func:`advance_grain` for every
+   moving grain, downstream first: integrate its state (:func:`integrate`),
+   locate the first event on the way (impact, contact loss, floor) by false
+   position on its signed distance (:func:`locate_event`), resolve it
+   (:func:`resolve_impact`, :func:`choose_moving_motion`) and go on with the
+   rest of the sub-step.
 4. Wrap into the periodic box and keep the cell list current (:func:`move_to`).
-5. Bookkeeping: flux, diagnostics, event log.
+5. :func:`settle_slow_grains`; bookkeeping: flux, diagnostics, event log.
 
 Grains at REST or FIXED cost nothing unless flagged; buried grains are never
 touched.  Every moving grain is integrated with the midpoint rule (second
@@ -1138,14 +1142,20 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
     inv_uc = par[P_INV_UC]
     dt = par[P_FL_DT]
     accelerating = par[P_FLUID_ACC] > 0.0
+    # without advection every grain reads the record at t: once per step
+    f_t = turbulence_at(t, fluct, par)
+    df_t = (turbulence_at(t + dt, fluct, par) - f_t) / dt
     for i in range(pos.shape[0]):
         if state[i] == FIXED or gconst[i, G_EXPOSED] == 0.0:
             continue
-        tau = t - pos[i, 0] * inv_uc
-        f = turbulence_at(tau, fluct, par)
+        f, df = f_t, df_t
+        if inv_uc != 0.0:
+            tau = t - pos[i, 0] * inv_uc
+            f = turbulence_at(tau, fluct, par)
+            df = (turbulence_at(tau + dt, fluct, par) - f) / dt
         gconst[i, G_FACTOR] = 1.0 + amp * f
         if accelerating:
-            gconst[i, G_DFACTOR] = amp * (turbulence_at(tau + dt, fluct, par) - f) / dt
+            gconst[i, G_DFACTOR] = amp * df
         if state[i] != REST:
             continue
         if accelerating:

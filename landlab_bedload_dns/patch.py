@@ -32,6 +32,7 @@ from .flow import (
     TurbulenceRecord,
     _surface_kernel,
     exposed_grains,
+    surface_grains,
 )
 from .forces import exposure_factor
 from .options import P_AMP, P_FL_DT, P_FL_T0, P_FLOW_KIND, P_INV_UC, P_USTAR, P_Z0, P_ZD, PhysicsOptions
@@ -317,22 +318,14 @@ class Patch:
         if fdiag[kern.F_MAX_OVERLAP] > tol:
             raise RuntimeError(f"grains overlapped by {fdiag[kern.F_MAX_OVERLAP]:.3g} m, more than the "
                                f"tolerance {tol:.3g} m (1e-6 of the smallest diameter)")
-        t_steps = self.time - (total - np.arange(total)) * self.dt
-        f_series = None
-        if self.turbulence is not None:
-            f_series = np.array([kern.turbulence_at(t, self._fluct, self._par) for t in t_steps[n_spin:]]) \
-                if self._par[P_INV_UC] == 0.0 else None
+        f_series = None          # the record the whole patch felt (none with frozen advection)
+        if self.turbulence is not None and self._par[P_INV_UC] == 0.0:
+            t_steps = self.time - (n_win - np.arange(n_win)) * self.dt
+            f_series = np.array([kern.turbulence_at(t, self._fluct, self._par) for t in t_steps])
         return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag,
                            events[: nev[0]].copy(), records, window=(self.time - n_win * self.dt, self.time),
-                           n_surface=np.mean(n_surface) if n_surface else float(self._surface_count()),
+                           n_surface=np.mean(n_surface) if n_surface else float(surface_grains(self.bed, self._cells).sum()),
                            fluctuation=f_series)
-
-    def _surface_count(self):
-        bed = self.bed
-        c = self._cells
-        stationary = np.isin(bed.state, (REST, FIXED))
-        return int(_surface_kernel(bed.positions, bed.radii, stationary, bed.length, bed.width, c.levels, c.z0,
-                                   c.head, c.next).sum())
 
     def exposure_factors(self):
         """``(U_r / U_0)**2`` of every exposed REST grain (NaN for the others; time-mean flow)."""
