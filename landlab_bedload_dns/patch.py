@@ -104,6 +104,7 @@ class Patch:
         self.turbulence = self._check_turbulence(turbulence)
         self.bed = bed.copy()
         self.time = 0.0
+        self._flow_changes = 0
         self._par = o.to_array()
         self._par[P_FLOW_KIND] = FLOW_LOG_LAW if u_star > 0.0 else FLOW_UNIFORM
         self._par[P_USTAR] = u_star
@@ -111,6 +112,54 @@ class Patch:
         self._par[P_AMP] = self.amplitude if self.turbulence is not None else 0.0
         self._setup_arrays()
         self._setup_turbulence()
+
+    def set_flow(self, shields=None, shear_velocity=None):
+        """Change the log-law flow of a patch that has one, keeping its bed (warm start).
+
+        Every resting grain forgets its tested forcing range and is re-tested
+        on the next step; a synthetic turbulence record restarts at the new
+        ``u*`` (its integral time scales with ``D50 / u*``) from a seed derived
+        from the patch's seed and the number of changes, so a continued run
+        stays deterministic.  A change to the same ``u*`` does nothing.
+
+        Parameters
+        ----------
+        shields : float, optional
+            New ``tau*`` (> 0).
+        shear_velocity : float, optional
+            New ``u*`` (m/s, > 0) instead of ``shields``.
+
+        Examples
+        --------
+        >>> from landlab_bedload_dns import GrainBed, Patch
+        >>> bed = GrainBed.deposit(length=0.04, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=1)
+        >>> patch = Patch(bed, shields=0.02)
+        >>> patch.set_flow(shields=0.03)
+        >>> round(patch.shields, 6)
+        0.03
+        """
+        if (shields is None) == (shear_velocity is None):
+            raise ValueError(f"give shields or shear_velocity, exactly one (got shields={shields!r}, "
+                             f"shear_velocity={shear_velocity!r})")
+        if self._par[P_FLOW_KIND] != FLOW_LOG_LAW:
+            raise ValueError("set_flow needs a patch built with a log-law flow (shields > 0 or shear_velocity > 0)")
+        o = self.options
+        r = o.rho_s / o.rho - 1.0
+        if shear_velocity is not None:
+            u_star = positive("shear_velocity", shear_velocity)
+            shields = u_star**2 / (r * o.g * self.bed.d50)
+        else:
+            shields = positive("shields", shields)
+            u_star = math.sqrt(shields * r * o.g * self.bed.d50)
+        if u_star == self.shear_velocity:
+            return
+        self.shields = shields
+        self.shear_velocity = u_star
+        self._par[P_USTAR] = u_star
+        self._flow_changes += 1
+        self._update_flow(first=True)
+        if isinstance(self.turbulence, SyntheticTurbulence):
+            self._setup_turbulence()
 
     def _check_turbulence(self, turbulence):
         if turbulence is None:
@@ -198,13 +247,15 @@ class Patch:
                                     self._dirty_list, self._ndirty)
 
     def _setup_turbulence(self):
+        """(Re)start the forcing record at the present time."""
         self._fluct = np.zeros(2)
-        self._par[P_FL_T0] = 0.0
+        self._par[P_FL_T0] = self.time
         self._par[P_FL_DT] = self.dt
         if isinstance(self.turbulence, SyntheticTurbulence):
-            self.turbulence.start(self.shear_velocity, self.bed.d50, self.dt, self.seed)
+            seed = self.seed if self._flow_changes == 0 else np.random.SeedSequence([self.seed, self._flow_changes])
+            self.turbulence.start(self.shear_velocity, self.bed.d50, self.dt, seed)
             n_pre = int(math.ceil(self.bed.length * self._par[P_INV_UC] / self.dt)) + 2
-            self._par[P_FL_T0] = -n_pre * self.dt
+            self._par[P_FL_T0] = self.time - n_pre * self.dt
             self._fluct = self.turbulence.next(n_pre + 1)
 
     def _turbulence_until(self, t_end):
