@@ -1,9 +1,10 @@
 """The ``bedload-dns`` command.
 
-``bedload-dns demo`` deposits the default bed (40 x 20 D50, 4 layers,
-sigma_phi = 0.5, D50 = 5 mm) and prints its pocket friction angles by size
-class.  ``bedload-dns patch --shields 0.1`` runs one patch under a log-law
-flow and writes its dataset (netCDF).
+``bedload-dns demo`` runs BedloadDNS on a small sloping channel grid and
+writes ``bedload_demo.nc`` and ``bedload_demo.png``; ``bedload-dns bed``
+deposits the default bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm)
+and prints its pocket friction angles by size class; ``bedload-dns patch
+--shields 0.1`` runs one patch under a log-law flow and writes its dataset.
 """
 
 import argparse
@@ -20,13 +21,47 @@ from .pockets import bed_pocket_angles, pocket_angle_statistics
 
 
 def _demo(args):
+    from .demo import run_demo
+
+    t0 = time.perf_counter()
+    grid, comp, rows = run_demo(output=args.output, figure=args.figure, steps=args.steps, workers=args.workers,
+                                seed=args.seed, progress=not args.quiet, strategy=args.strategy,
+                                sample_duration=args.sample_duration)
+    wall = time.perf_counter() - t0
+    core = grid.core_nodes
+    print(f"landlab_bedload_dns {__version__}: BedloadDNS on a {grid.shape[0]} x {grid.shape[1]} sloping channel "
+          f"({core.size} core nodes, {grid.dx:g} m spacing), {args.strategy} strategy")
+    print("   time (s)  nodes run  dry  below  steady   mean q*    max q*   bed change (mm)   wall (s)")
+    for r in rows:
+        print(f"  {r['time']:9.0f} {r['run']:10d} {r['dry']:4d} {r['below']:6d} {r['steady']:7d} "
+              f"{r['q_star_mean']:9.3g} {r['q_star_max']:9.3g}   {1e3 * r['dz_min']:+7.3f} {1e3 * r['dz_max']:+7.3f}"
+              f" {r['wall']:10.1f}")
+    mid = grid.shape[1] // 2
+    print()
+    print(f"  cross-section at x = {grid.x_of_node[mid]:g} m after the last step:")
+    print("       y (m)  depth (m)    tau*       q*   q (mm**2/s)  pocket angle median (p16-p84, deg)")
+    for row in range(1, grid.shape[0] - 1):
+        n = row * grid.shape[1] + mid
+        f = grid.at_node
+        print(f"  {grid.y_of_node[n]:10g} {f['surface_water__depth'][n]:10.3f} {f['bed_surface__shields_number'][n]:7.3f}"
+              f" {f['bedload_sediment__einstein_number'][n]:8.3g} "
+              f"{1e6 * f['bedload_sediment__unit_volume_flux_magnitude'][n]:13.3g}"
+              f"   {f['bed_surface_grain__pocket_friction_angle_median'][n]:6.1f} "
+              f"({f['bed_surface_grain__pocket_friction_angle_p16'][n]:.1f}-"
+              f"{f['bed_surface_grain__pocket_friction_angle_p84'][n]:.1f})")
+    wrote = args.output + (f" and {args.figure}" if args.figure else "")
+    print(f"\n  wrote {wrote}; {wall:.1f} s in all")
+    return 0
+
+
+def _bed(args):
     t0 = time.perf_counter()
     bed = _bed_from(args)
     t_bed = time.perf_counter() - t0
     angles = bed_pocket_angles(bed)
     stats = pocket_angle_statistics(angles, bed.diameters, bed.d50, class_edges=2.0 ** np.arange(-1, 1.01, 0.25))
     n_exposed = int(exposed_grains(bed).sum())
-    print(f"landlab_bedload_dns {__version__}: demo bed")
+    print(f"landlab_bedload_dns {__version__}: deposited bed")
     print(f"  {bed.n_grains} grains ({int(bed.fixed.sum())} fixed), box {bed.length:.3f} x {bed.width:.3f} m, "
           f"D50 = {bed.d50 * 1000:.1f} mm, sigma_phi = {args.sigma_phi}, seed {args.seed}")
     print(f"  deposited in {t_bed:.2f} s; {n_exposed} exposed grains, "
@@ -76,9 +111,20 @@ def build_parser():
     parser = argparse.ArgumentParser(prog="bedload-dns", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=__version__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="deposit the default bed and print its pocket angles")
-    _add_bed_arguments(demo)
+    demo = sub.add_parser("demo", help="run BedloadDNS on a small sloping channel; write netCDF and a PNG map")
+    demo.add_argument("--steps", type=int, default=3, help="component steps (60 s each)")
+    demo.add_argument("--workers", type=int, default=2, help="worker processes (1: in-process)")
+    demo.add_argument("--strategy", choices=["direct", "response-curve"], default="direct")
+    demo.add_argument("--sample-duration", type=float, default=0.2,
+                      help="simulated seconds of grain motion per node and step")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--output", default="bedload_demo.nc", help="netCDF file to write")
+    demo.add_argument("--figure", default="bedload_demo.png", help="PNG map to write ('' for none)")
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
+    bed = sub.add_parser("bed", help="deposit the default bed and print its pocket angles")
+    _add_bed_arguments(bed)
+    bed.set_defaults(func=_bed)
     patch = sub.add_parser("patch", help="run one patch under a log-law flow and write its dataset")
     _add_bed_arguments(patch)
     patch.add_argument("--shields", type=float, required=True, help="Shields number tau*")

@@ -104,6 +104,8 @@ class BedloadDNS(Component):
         Seeds every bed and turbulence record (per node, per rung).
     dt_patch : float, optional
         Grain-integrator time step (s); the Patch default otherwise.
+    progress : bool
+        Show a progress bar over each step's patch runs.
     **physics_options
         Keywords of :class:`~landlab_bedload_dns.options.PhysicsOptions`
         (``rho``, ``rho_s`` and ``g`` also set ``tau = rho g h S``).
@@ -165,7 +167,7 @@ class BedloadDNS(Component):
     def __init__(self, grid, *, d50=0.005, sigma_phi=0.5, patch_length=40.0, patch_width=20.0, layers=4.0,
                  sample_duration=0.5, spinup=0.2, turbulence="synthetic", amplitude=1.0, strategy="direct",
                  curve_spacing=0.25, curve_duration=None, d50_tolerance=0.05, min_depth=None, skip_below="auto",
-                 executor=None, batch_size=None, seed=0, dt_patch=None, **physics_options):
+                 executor=None, batch_size=None, seed=0, dt_patch=None, progress=False, **physics_options):
         if not isinstance(grid, ModelGrid):
             raise TypeError(f"BedloadDNS needs a two-dimensional Landlab grid with cells (RasterModelGrid, "
                             f"HexModelGrid), got {type(grid).__name__}")
@@ -197,6 +199,7 @@ class BedloadDNS(Component):
         if isinstance(seed, bool) or not float(seed).is_integer():
             raise ValueError(f"seed must be a whole number, got {seed!r}")
         self._seed = int(seed)
+        self._progress = bool(progress)
         self._options = PhysicsOptions(**physics_options)
         if dt_patch is not None:
             positive("dt_patch", dt_patch)
@@ -359,7 +362,8 @@ class BedloadDNS(Component):
                                      label=f"node {n}")
                 tasks.append(task)
                 nodes.append(n)
-            for n, (patch, sample) in zip(nodes, run_tasks(tasks, self._executor, self._batch_size)):
+            for n, (patch, sample) in zip(nodes, run_tasks(tasks, self._executor, self._batch_size,
+                                                                     progress=self._progress and "patches")):
                 new_patches[n] = patch
                 samples[n] = sample
                 wall += sample.wall_time
@@ -374,7 +378,7 @@ class BedloadDNS(Component):
                     tasks.append(PatchTask(shields=curve.rung_shields(r), duration=self._curve_duration,
                                            spinup=self._spinup, spec=spec, label=f"curve D50 key {k} rung {r}"))
                     rungs.append((k, r))
-            results = run_tasks(tasks, self._executor, self._batch_size)
+            results = run_tasks(tasks, self._executor, self._batch_size, progress=self._progress and "curve rungs")
             curves = {k: _copy_curve(c) for k, c in curves.items()}
             for (k, r), (_, sample) in zip(rungs, results):
                 curves[k].add(r, sample)

@@ -23,6 +23,7 @@ import math
 import time
 
 import numpy as np
+from tqdm import tqdm
 
 from .bed import GrainBed
 from .patch import Patch
@@ -139,11 +140,18 @@ def run_batch(tasks):
     return [task.run() for task in tasks]
 
 
+def _bar(total, progress):
+    if not progress:
+        return None
+    desc = progress if isinstance(progress, str) else "patches"
+    return tqdm(total=total, desc=desc, unit="patch", leave=False)
+
+
 def _is_dask_client(executor):
     return type(executor).__module__.startswith("distributed")
 
 
-def run_tasks(tasks, executor=None, batch_size=None):
+def run_tasks(tasks, executor=None, batch_size=None, progress=False):
     """Run ``tasks`` and return ``[(patch, sample), ...]`` in the same order.
 
     Parameters
@@ -153,12 +161,22 @@ def run_tasks(tasks, executor=None, batch_size=None):
         ``None`` runs in this process (on copies of the tasks' patches).
     batch_size : int, optional
         Tasks per submitted job; default: spread evenly over 4 jobs per worker.
+    progress : bool or str
+        Show a progress bar (a string: its label).
     """
     tasks = list(tasks)
     if not tasks:
         return []
+    bar = _bar(len(tasks), progress)
     if executor is None:
-        return run_batch([dataclasses.replace(t, patch=copy.deepcopy(t.patch)) for t in tasks])
+        out = []
+        for t in tasks:
+            out.append(dataclasses.replace(t, patch=copy.deepcopy(t.patch)).run())
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        return out
     if not hasattr(executor, "submit"):
         raise TypeError(f"executor must be None, a concurrent.futures.Executor or a dask.distributed.Client, "
                         f"got {type(executor).__name__}")
@@ -174,8 +192,12 @@ def run_tasks(tasks, executor=None, batch_size=None):
     else:
         futures = [executor.submit(run_batch, b) for b in batches]
     out = []
-    for f in futures:
+    for f, b in zip(futures, batches):
         out.extend(f.result())
+        if bar is not None:
+            bar.update(len(b))
+    if bar is not None:
+        bar.close()
     return out
 
 
