@@ -8,6 +8,10 @@ grain motion (continuing from where its last run ended) and its window-mean
 flux, pointed down the slope, goes onto the grid.  Nodes that are dry or far
 below the bed's threshold are not run; with ``strategy="response-curve"``
 nodes read a cached q*(tau*) of their bed instead of running their own patch.
+On links the flux is the mean of the two end nodes' vectors; a link from an
+open boundary node takes its core node's vector (an inlet feeds sediment at
+the rate its first core node carries, an outlet passes what arrives), and
+closed boundaries pass nothing, so the Exner update conserves volume.
 
 Examples
 --------
@@ -149,7 +153,7 @@ class BedloadDNS(Component):
         "bedload_sediment__unit_volume_flux_magnitude": _out(
             "Magnitude of the bedload volume flux per unit width, window mean of the node's patch", "m**2/s"),
         "bedload_sediment__einstein_number": _out(
-            "Einstein number of the bedload flux, q / sqrt(R g D50**3)", "-"),
+            "Einstein number of the bedload flux along the slope (positive downslope), q / sqrt(R g D50**3)", "-"),
         "bed_surface__shear_stress": _out("Bed shear stress rho g h S", "Pa"),
         "bed_surface__shields_number": _out("Shields number of the bed shear stress, tau / ((rho_s - rho) g D50)", "-"),
         "bed_surface_grain__pocket_friction_angle_mean": _out(
@@ -419,11 +423,12 @@ class BedloadDNS(Component):
                            else beds[keys[n]]["pockets"])
                 values = {"q*": 0.0, "moving_fraction": 0.0, **pockets}
             out["bedload_sediment__einstein_number"][n] = values["q*"]
-            out["bedload_sediment__unit_volume_flux_magnitude"][n] = max(values["q*"], 0.0) * scale[n]
+            out["bedload_sediment__unit_volume_flux_magnitude"][n] = abs(values["q*"]) * scale[n]
             out["bedload_sediment__moving_grain_fraction"][n] = values["moving_fraction"]
             for k in _POCKET_FIELDS:
                 out[f"bed_surface_grain__pocket_friction_angle_{k}"][n] = values[k]
-        q = out["bedload_sediment__unit_volume_flux_magnitude"]
+        # the window-mean flux along the slope keeps its sign (a net upstream window at low stage)
+        q = out["bedload_sediment__einstein_number"] * scale
         with np.errstate(invalid="ignore", divide="ignore"):
             ux = np.where(slope > 0, -gx / slope, 0.0)
             uy = np.where(slope > 0, -gy / slope, 0.0)
