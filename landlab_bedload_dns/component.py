@@ -93,6 +93,9 @@ class BedloadDNS(Component):
         The response curve's rung spacing, run length (s; default
         ``sample_duration``) and the relative D50 difference within which
         nodes share a bed.
+    curve_beds : int
+        Independent beds run per rung; their mean is the rung's q* and their
+        scatter its standard error (bed-to-bed variation included).
     min_depth : float, optional
         Nodes with less water (m) are dry; default one D50.
     skip_below : "auto" or float
@@ -170,7 +173,8 @@ class BedloadDNS(Component):
 
     def __init__(self, grid, *, d50=0.005, sigma_phi=0.5, patch_length=40.0, patch_width=20.0, layers=4.0,
                  sample_duration=0.5, spinup=0.2, turbulence="synthetic", amplitude=1.0, strategy="direct",
-                 curve_spacing=0.25, curve_duration=None, d50_tolerance=0.05, min_depth=None, skip_below="auto",
+                 curve_spacing=0.25, curve_duration=None, curve_beds=4, d50_tolerance=0.05, min_depth=None,
+                 skip_below="auto",
                  executor=None, batch_size=None, seed=0, dt_patch=None, progress=False, **physics_options):
         if not isinstance(grid, ModelGrid):
             raise TypeError(f"BedloadDNS needs a two-dimensional Landlab grid with cells (RasterModelGrid, "
@@ -190,6 +194,7 @@ class BedloadDNS(Component):
         self._curve_spacing = positive("curve_spacing", curve_spacing)
         self._curve_duration = (self._sample_duration if curve_duration is None
                                 else positive("curve_duration", curve_duration))
+        self._curve_beds = positive_int("curve_beds", curve_beds)
         self._d50_tolerance = positive("d50_tolerance", d50_tolerance)
         self._min_depth = None if min_depth is None else non_negative("min_depth", min_depth)
         if not (isinstance(skip_below, str) and skip_below == "auto"):
@@ -291,8 +296,9 @@ class BedloadDNS(Component):
         ``core``, ``run`` (patches run), ``dry``, ``below_threshold``,
         ``steady`` (steady flow, nothing moving: last result reused),
         ``from_curve`` (nodes served by a response curve), ``curve_runs`` (new
-        rungs run), ``curve_rel_error`` (largest relative standard error of
-        the q* served from a curve), ``skip_below`` (tau* threshold by bed
+        rungs run) and ``curve_patch_runs`` (patches run for them),
+        ``curve_rel_error`` (largest relative standard error of the q* served
+        from a curve, from the scatter between a rung's beds), ``skip_below`` (tau* threshold by bed
         D50), ``wall_time`` of the patch runs (s, summed over workers).
         """
         return dict(self._report)
@@ -304,6 +310,7 @@ class BedloadDNS(Component):
                "patch_width": self._width, "layers": self._layers, "sample_duration": self._sample_duration,
                "spinup": self._spinup, "amplitude": self._amplitude, "strategy": self._strategy,
                "curve_spacing": self._curve_spacing, "curve_duration": self._curve_duration,
+               "curve_beds": self._curve_beds,
                "d50_tolerance": self._d50_tolerance, "min_depth": self._min_depth,
                "skip_below": self._skip_below, "seed": self._seed}
         for k, v in self._patch_options:
@@ -332,7 +339,8 @@ class BedloadDNS(Component):
         h, gx, gy, d50 = self._read_inputs()
         slope = np.hypot(gx, gy)
         tau = opt.rho * opt.g * h * slope
-        shields = tau / ((opt.rho_s - opt.rho) * opt.g * d50)
+        with np.errstate(divide="ignore", invalid="ignore"):      # D50 is checked at core nodes only
+            shields = np.where(d50 > 0, tau / ((opt.rho_s - opt.rho) * opt.g * d50), np.nan)
         min_depth = d50 if self._min_depth is None else np.full_like(d50, self._min_depth)
 
         keys = {int(n): self._bed_key(d50[n]) for n in core}
@@ -378,16 +386,21 @@ class BedloadDNS(Component):
             for k, curve in curves.items():
                 wanted = [shields[n] for n in active if keys[n] == k]
                 for r in (curve.missing(wanted) if wanted else []):
-                    spec = self._spec(self._bed_d50(k), _seed(self._seed, 2, k, r))
-                    tasks.append(PatchTask(shields=curve.rung_shields(r), duration=self._curve_duration,
-                                           spinup=self._spinup, spec=spec, label=f"curve D50 key {k} rung {r}"))
-                    rungs.append((k, r))
+                    for j in range(self._curve_beds):
+                        spec = self._spec(self._bed_d50(k), _seed(self._seed, 2, k, r, j))
+                        tasks.append(PatchTask(shields=curve.rung_shields(r), duration=self._curve_duration,
+                                               spinup=self._spinup, spec=spec,
+                                               label=f"curve D50 key {k} rung {r} bed {j}"))
+                        rungs.append((k, r))
             results = run_tasks(tasks, self._executor, self._batch_size, progress=self._progress and "curve rungs")
             curves = {k: _copy_curve(c) for k, c in curves.items()}
-            for (k, r), (_, sample) in zip(rungs, results):
-                curves[k].add(r, sample)
+            by_rung = {}
+            for key, (_, sample) in zip(rungs, results):
+                by_rung.setdefault(key, []).append(sample)
                 wall += sample.wall_time
-            curve_runs = len(tasks)
+            for (k, r), rung_samples in by_rung.items():
+                curves[k].add(r, rung_samples)
+            curve_runs = len(by_rung)
             served = {}
             for k, curve in curves.items():
                 nodes = [n for n in active if keys[n] == k]
@@ -444,6 +457,7 @@ class BedloadDNS(Component):
         self._report = {
             "core": int(core.size), "run": len(new_patches), "dry": len(dry), "below_threshold": len(below),
             "steady": len(steady), "from_curve": len(served), "curve_runs": curve_runs,
+            "curve_patch_runs": curve_runs * self._curve_beds,
             "curve_rel_error": curve_error if served else math.nan,
             "skip_below": {self._bed_d50(k): b["skip_below"] for k, b in beds.items()}, "wall_time": wall,
         }

@@ -160,7 +160,7 @@ def run_tasks(tasks, executor=None, batch_size=None, progress=False):
     executor : None, concurrent.futures.Executor or dask.distributed.Client
         ``None`` runs in this process (on copies of the tasks' patches).
     batch_size : int, optional
-        Tasks per submitted job; default: spread evenly over 4 jobs per worker.
+        Tasks per submitted job (dealt round-robin); default: 4 jobs per worker.
     progress : bool or str
         Show a progress bar (a string: its label).
     """
@@ -186,16 +186,20 @@ def run_tasks(tasks, executor=None, batch_size=None, progress=False):
     if int(batch_size) != batch_size or batch_size < 1:
         raise ValueError(f"batch_size must be a positive whole number, got {batch_size!r}")
     batch_size = int(batch_size)
-    batches = [tasks[i:i + batch_size] for i in range(0, len(tasks), batch_size)]
+    # dealt round-robin: neighbouring nodes (similar flow, similar cost) go to different batches
+    n_batches = math.ceil(len(tasks) / batch_size)
+    order = [list(range(i, len(tasks), n_batches)) for i in range(n_batches)]
+    batches = [[tasks[k] for k in idx] for idx in order]
     if _is_dask_client(executor):
         futures = [executor.submit(run_batch, b, pure=False) for b in batches]
     else:
         futures = [executor.submit(run_batch, b) for b in batches]
-    out = []
-    for f, b in zip(futures, batches):
-        out.extend(f.result())
+    out = [None] * len(tasks)
+    for f, idx in zip(futures, order):
+        for k, result in zip(idx, f.result()):
+            out[k] = result
         if bar is not None:
-            bar.update(len(b))
+            bar.update(len(idx))
     if bar is not None:
         bar.close()
     return out

@@ -15,12 +15,39 @@ Examples
 True
 """
 
+import dataclasses
 import math
 
 import numpy as np
 
 #: PatchSample fields interpolated from the curve (besides q* and its error).
 CURVE_FIELDS = ("moving_fraction", "pocket_mean", "pocket_median", "pocket_p16", "pocket_p84")
+
+
+def combine_samples(samples):
+    """One PatchSample from runs on independent beds: means, and the standard error of the mean.
+
+    Examples
+    --------
+    >>> from landlab_bedload_dns.parallel import PatchSample
+    >>> runs = [PatchSample(0.1, q, 0.0, q * 10, 0.0, 0.2, 30, 29, 12, 50, 0.1, 1.0) for q in (1.0, 3.0)]
+    >>> both = combine_samples(runs)
+    >>> both.einstein_number, both.einstein_stderr
+    (20.0, 10.0)
+    """
+    if len(samples) == 1:
+        return samples[0]
+    values = {}
+    for f in dataclasses.fields(samples[0]):
+        v = np.array([getattr(s, f.name) for s in samples], dtype=float)
+        values[f.name] = float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+    n = len(samples)
+    for name, err in (("flux", "flux_stderr"), ("einstein_number", "einstein_stderr")):
+        v = np.array([getattr(s, name) for s in samples])
+        values[err] = float(v.std(ddof=1) / math.sqrt(n))
+    values["duration"] = float(sum(s.duration for s in samples))
+    values["wall_time"] = float(sum(s.wall_time for s in samples))
+    return type(samples[0])(**values)
 
 
 class ResponseCurve:
@@ -54,9 +81,14 @@ class ResponseCurve:
         """Rungs needed at ``shields`` that have no run yet."""
         return [k for k in self.rungs_for(shields) if k not in self.points]
 
-    def add(self, k, sample):
-        """Store the :class:`~landlab_bedload_dns.parallel.PatchSample` of rung ``k``."""
-        self.points[int(k)] = sample
+    def add(self, k, samples):
+        """Store the runs of rung ``k`` (a :class:`~landlab_bedload_dns.parallel.PatchSample` or a list).
+
+        Several runs on independent beds are averaged; the rung's standard
+        error is then their scatter over ``sqrt(n)``, which includes the
+        bed-to-bed variation a single run's blocking error cannot see.
+        """
+        self.points[int(k)] = combine_samples(samples if isinstance(samples, (list, tuple)) else [samples])
 
     def evaluate(self, shields):
         """Interpolated values at ``shields`` (each rung needed must be present).

@@ -355,3 +355,19 @@ def test_wrap_as_bmi_update_advances_time(tmp_path):
     assert model.get_current_time() == 60.0
     assert np.all(model.get_value_ref("bed_surface__shear_stress") == 0.0)   # flat bed and water: no stress
     model.finalize()
+
+
+def test_a_patch_failing_mid_step_leaves_fields_and_every_patch_as_they_were():
+    grid = channel(shape=(3, 5), shields=0.005)
+    comp = BedloadDNS(grid, dt_patch=0.004, max_substeps=4, skip_below=0.0, turbulence=None, **SMALL)
+    comp.run_one_step(60.0)
+    before = outputs(grid)
+    state = {n: (p.time, p.bed.positions.copy()) for n, p in comp.patches.items()}
+    last = grid.core_nodes[-1]
+    grid.at_node["topographic__elevation"][last + 1] -= 0.5     # the outlet drops: the last node's flow is violent
+    with pytest.raises(RuntimeError, match=f"node {last} .*max_substeps=4"):
+        comp.run_one_step(60.0)                                  # the nodes before it ran, on copies
+    assert_same_outputs(before, outputs(grid))
+    for n, p in comp.patches.items():
+        assert p.time == state[n][0]
+        np.testing.assert_array_equal(p.bed.positions, state[n][1])
