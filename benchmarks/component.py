@@ -63,13 +63,14 @@ def main(argv=None):
 
     grid_c = scene(shape)
     curve, t_build = timed_step(grid_c, strategy="response-curve")
+    first = curve.report
     t0 = time.perf_counter()
     curve.run_one_step(60.0)
     t_curve = time.perf_counter() - t0
     print("| strategy | step | nodes served | patch runs | wall (s) |")
     print("|---|---|---|---|---|")
-    print(f"| response-curve | first (builds {len(next(iter(curve._curves.values())).points)} rungs) | "
-          f"{curve.report['from_curve']} | {curve.report['curve_runs'] or '-'} | {t_build:.2f} |")
+    print(f"| response-curve | first (builds {first['curve_runs']} rungs, {curve.settings['curve_beds']} beds each) | "
+          f"{first['from_curve']} | {first['curve_patch_runs']} | {t_build:.2f} |")
     print(f"| response-curve | second (curve built) | {curve.report['from_curve']} | "
           f"{curve.report['curve_runs']} | {t_curve:.3f} |", flush=True)
     rows += [{"case": "response-curve first step", "nodes": curve.report["from_curve"], "wall_s": t_build},
@@ -108,24 +109,28 @@ def main(argv=None):
     ts = grid_direct.at_node["bed_surface__shields_number"][core]
     qd = grid_direct.at_node["bedload_sediment__einstein_number"][core]
     qc = grid_c.at_node["bedload_sediment__einstein_number"][core]
+    se_c = next(iter(curve._curves.values())).evaluate(ts)["einstein_stderr"]
     print()
-    print("| tau* bin | nodes | q* direct (mean +- s.e.) | q* response curve (mean) | curve - direct, in s.e. |")
+    print("| tau* bin | nodes | q* direct (mean +- s.e.) | q* response curve (mean +- s.e.) | "
+          "curve - direct, in combined s.e. |")
     print("|---|---|---|---|---|")
     edges = np.quantile(ts, np.linspace(0, 1, 5))
     for lo, hi in zip(edges[:-1], edges[1:]):
         m = (ts >= lo) & (ts <= hi)
         se = qd[m].std(ddof=1) / np.sqrt(m.sum())
-        print(f"| {lo:.3f}-{hi:.3f} | {m.sum()} | {qd[m].mean():.4f} +- {se:.4f} | {qc[m].mean():.4f} | "
-              f"{(qc[m].mean() - qd[m].mean()) / se:+.1f} |")
+        sc = se_c[m].mean()                   # the bin's nodes share rungs: their errors are not independent
+        print(f"| {lo:.3f}-{hi:.3f} | {m.sum()} | {qd[m].mean():.4f} +- {se:.4f} | {qc[m].mean():.4f} +- {sc:.4f} | "
+              f"{(qc[m].mean() - qd[m].mean()) / np.hypot(se, sc):+.1f} |")
         rows.append({"case": f"q* bin {lo:.3f}-{hi:.3f}", "nodes": int(m.sum()), "q_direct": qd[m].mean(),
-                     "q_direct_se": se, "q_curve": qc[m].mean()})
+                     "q_direct_se": se, "q_curve": qc[m].mean(), "q_curve_se": sc})
     rel = np.abs(qc - qd).mean() / np.abs(qd).mean()
     print(f"\nmean |q*_curve - q*_direct| / mean q*_direct over nodes: {rel:.2f} (node-to-node scatter of "
           f"direct runs dominates it); curve's own largest relative s.e.: {curve.report['curve_rel_error']:.2f}")
     if not args.quick:
         RESULTS.mkdir(exist_ok=True)
         with open(RESULTS / "component.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=["case", "nodes", "wall_s", "q_direct", "q_direct_se", "q_curve"])
+            w = csv.DictWriter(f, fieldnames=["case", "nodes", "wall_s", "q_direct", "q_direct_se", "q_curve",
+                                              "q_curve_se"])
             w.writeheader()
             w.writerows(rows)
 
