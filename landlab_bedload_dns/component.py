@@ -26,6 +26,7 @@ Examples
 (2, 0.0)
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -318,6 +319,64 @@ class BedloadDNS(Component):
         for k, v in self._options.as_dict().items():
             out.setdefault(f"option_{k}", v)
         return out
+
+    def _plain_settings(self):
+        plain = (bool, int, float, str, type(None))
+        return {k: (v if isinstance(v, plain) else f"<{type(v).__name__}>") for k, v in self.settings.items()}
+
+    def save_checkpoint(self, path):
+        """Checkpoint every node's patch, the cached beds and curves, the last results and the output fields.
+
+        A new component built on the same grid with the same settings and
+        given :meth:`load_checkpoint` then continues exactly as this one would.
+        """
+        from .io import save_checkpoint
+
+        grid = self.grid
+        meta = {
+            "kind": self._name, "settings": self._plain_settings(),
+            "grid": [type(grid).__name__, grid.number_of_nodes, grid.number_of_links],
+            "last": {str(n): dataclasses.asdict(s) for n, s in self._last.items()},
+            "beds": {str(k): v for k, v in self._beds.items()},
+            "curves": {str(k): {"spacing": c.spacing, "points": {str(r): dataclasses.asdict(p)
+                                                                  for r, p in c.points.items()}}
+                       for k, c in self._curves.items()},
+            "report": {**self._report, "skip_below": [[k, v] for k, v in self._report.get("skip_below", {}).items()]},
+            "fields": {f"{m['mapping']}:{name}": grid[m["mapping"]][name].tolist()
+                       for name, m in self._info.items() if m["intent"] == "out"},
+        }
+        save_checkpoint(path, {f"node_{n}": p for n, p in self._patches.items()}, meta)
+
+    def load_checkpoint(self, path):
+        """Restore the state written by :meth:`save_checkpoint` (same grid and settings, else ValueError)."""
+        from .io import load_checkpoint
+
+        objects, meta = load_checkpoint(path)
+        grid = self.grid
+        if meta.get("kind") != self._name:
+            raise ValueError(f"checkpoint {str(path)!r} is not a {self._name} checkpoint")
+        shape = [type(grid).__name__, grid.number_of_nodes, grid.number_of_links]
+        if meta["grid"] != shape:
+            raise ValueError(f"checkpoint {str(path)!r} is of a grid {meta['grid']}, this one is {shape}")
+        ours = self._plain_settings()
+        changed = sorted(k for k in set(ours) | set(meta["settings"]) if ours.get(k) != meta["settings"].get(k))
+        if changed:
+            raise ValueError(f"checkpoint {str(path)!r} was written with other settings: "
+                             + ", ".join(f"{k}={meta['settings'].get(k)!r} (here {ours.get(k)!r})" for k in changed))
+        patches = {int(k[len("node_"):]): p for k, p in objects.items()}
+        last = {int(n): PatchSample(**v) for n, v in meta["last"].items()}
+        curves = {}
+        for k, c in meta["curves"].items():
+            curve = ResponseCurve(c["spacing"])
+            curve.points = {int(r): PatchSample(**p) for r, p in c["points"].items()}
+            curves[int(k)] = curve
+        report = dict(meta["report"])
+        report["skip_below"] = {k: v for k, v in report.get("skip_below", [])}
+        for key, values in meta["fields"].items():
+            at, name = key.split(":", 1)
+            grid[at][name][:] = np.asarray(values, dtype=float)
+        self._patches, self._last, self._curves, self._report = patches, last, curves, report
+        self._beds = {int(k): v for k, v in meta["beds"].items()}
 
     @property
     def patches(self):

@@ -5,9 +5,9 @@ for a new one) at which Shields number and for how long; :func:`run_tasks`
 runs a list of them in batches and returns, in order, each task's evolved
 patch and its :class:`PatchSample`.  A patch is a plain picklable object and
 its run is deterministic, so a batch run in another process returns exactly
-what the same batch gives in-process.  In-process runs work on copies too:
-the caller's patches change only when it adopts the returned ones (a failed
-run leaves them as they were).
+what the same batch gives in-process.  Every run works on a copy: the
+caller's patches change only when it adopts the returned ones (a failed run
+leaves them as they were).
 
 Examples
 --------
@@ -158,20 +158,21 @@ def run_tasks(tasks, executor=None, batch_size=None, progress=False):
     ----------
     tasks : list of PatchTask
     executor : None, concurrent.futures.Executor or dask.distributed.Client
-        ``None`` runs in this process (on copies of the tasks' patches).
+        ``None`` runs in this process.
     batch_size : int, optional
         Tasks per submitted job (dealt round-robin); default: 4 jobs per worker.
     progress : bool or str
         Show a progress bar (a string: its label).
     """
-    tasks = list(tasks)
+    # every task works on its own copy (a thread pool would otherwise run the caller's patches in place)
+    tasks = [dataclasses.replace(t, patch=copy.deepcopy(t.patch)) for t in tasks]
     if not tasks:
         return []
     bar = _bar(len(tasks), progress)
     if executor is None:
         out = []
         for t in tasks:
-            out.append(dataclasses.replace(t, patch=copy.deepcopy(t.patch)).run())
+            out.append(t.run())
             if bar is not None:
                 bar.update(1)
         if bar is not None:

@@ -161,6 +161,36 @@ class Patch:
         if isinstance(self.turbulence, SyntheticTurbulence):
             self._setup_turbulence()
 
+    def save(self, path):
+        """Checkpoint the patch (bed, integrator state, turbulence and its random state) to netCDF.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> from landlab_bedload_dns import GrainBed, Patch
+        >>> bed = GrainBed.deposit(length=0.04, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=1)
+        >>> patch = Patch(bed, shields=0.05, turbulence="synthetic", seed=2)
+        >>> _ = patch.run(duration=0.01)
+        >>> path = os.path.join(tempfile.mkdtemp(), "patch.nc")
+        >>> patch.save(path)
+        >>> again = Patch.load(path)
+        >>> again.time == patch.time, bool((again.bed.positions == patch.bed.positions).all())
+        (True, True)
+        """
+        from .io import save_checkpoint
+
+        save_checkpoint(path, {"patch": self})
+
+    @classmethod
+    def load(cls, path):
+        """A patch from a checkpoint written by :meth:`save`; it continues exactly as the saved one would."""
+        from .io import load_checkpoint
+
+        objects, _ = load_checkpoint(path)
+        if not isinstance(objects.get("patch"), cls):
+            raise ValueError(f"checkpoint {str(path)!r} holds no Patch")
+        return objects["patch"]
+
     def _check_turbulence(self, turbulence):
         if turbulence is None:
             return None

@@ -248,11 +248,14 @@ def _two_steps(**kwargs):
     return outputs(grid)
 
 
-def test_same_seed_same_fields_with_a_process_pool():
+def test_same_seed_same_fields_with_a_process_pool_and_threads():
     serial = _two_steps()
     with concurrent.futures.ProcessPoolExecutor(2) as pool:
         pooled = _two_steps(executor=pool, batch_size=1)
     assert_same_outputs(serial, pooled)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        threaded = _two_steps(executor=pool)
+    assert_same_outputs(serial, threaded)
     grid = channel(shape=(3, 5), shields=0.1)
     BedloadDNS(grid, seed=8, **SMALL).run_one_step(60.0)
     assert not np.array_equal(grid.at_node["bedload_sediment__einstein_number"],
