@@ -30,7 +30,7 @@ import dataclasses
 import math
 
 import numpy as np
-from landlab import Component
+from landlab import Component, FieldError
 from landlab.grid.base import ModelGrid
 
 from ._validation import non_negative, one_of, positive, positive_int
@@ -49,6 +49,14 @@ THRESHOLD_PERCENTILE = 10.0
 _POCKET_FIELDS = {
     "mean": "pocket_mean", "median": "pocket_median", "p16": "pocket_p16", "p84": "pocket_p84",
 }
+
+
+class BedloadFieldError(FieldError, TypeError):
+    """An input field missing, at the wrong grid element, or of the wrong dtype.
+
+    A Landlab ``FieldError`` (so code catching Landlab's errors catches it) and
+    a ``TypeError``.
+    """
 
 
 def _out(doc, units, at="node"):
@@ -180,7 +188,11 @@ class BedloadDNS(Component):
         if not isinstance(grid, ModelGrid):
             raise TypeError(f"BedloadDNS needs a two-dimensional Landlab grid with cells (RasterModelGrid, "
                             f"HexModelGrid), got {type(grid).__name__}")
-        super().__init__(grid)
+        try:
+            super().__init__(grid)
+        except FieldError as err:
+            raise BedloadFieldError(str(err)) from None
+        self._check_input_fields()
         self._d50 = positive("d50", d50)
         self._sigma_phi = non_negative("sigma_phi", sigma_phi)
         self._length = positive("patch_length", patch_length)
@@ -236,8 +248,25 @@ class BedloadDNS(Component):
         synth.start(u_star=1.0, d50=self._d50, dt=1.0e-3, seed=0)
         return synth.sigma
 
+    def _check_input_fields(self):
+        """Each input field, where present, at its grid element and of a float dtype."""
+        grid = self.grid
+        for name, meta in self._info.items():
+            if meta["intent"] != "in":
+                continue
+            at = meta["mapping"]
+            if name not in grid[at]:
+                elsewhere = [loc for loc in ("node", "link", "patch", "corner", "face", "cell") if name in grid[loc]]
+                if elsewhere:
+                    raise BedloadFieldError(f"field {name!r} must be at {at}s, found at {', '.join(elsewhere)}")
+                continue
+            dtype = grid[at][name].dtype
+            if dtype.kind != "f":
+                raise BedloadFieldError(f"field {name!r} at {at} must be float, got dtype {dtype}")
+
     def _read_inputs(self):
         """Validated copies of the inputs: depth, slope vectors and D50 at nodes."""
+        self._check_input_fields()
         grid = self.grid
         core = grid.core_nodes
         h = np.array(grid.at_node["surface_water__depth"], dtype=float)
@@ -542,4 +571,4 @@ def _check_field(name, values, where, allow_zero=False, signed=False, at="node")
         raise ValueError(f"field {name!r} must be {need} at every {scope}, got {values[i]!r} at {at} {i}")
 
 
-__all__ = ["BedloadDNS", "PatchSample", "STRATEGIES"]
+__all__ = ["BedloadDNS", "BedloadFieldError", "PatchSample", "STRATEGIES"]

@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 import xarray as xr
-from landlab import Component, HexModelGrid, NetworkModelGrid, RasterModelGrid
+from landlab import Component, FieldError, HexModelGrid, NetworkModelGrid, RasterModelGrid
 from landlab import components as landlab_components
 from landlab.bmi import wrap_as_bmi
 from landlab.io.netcdf import from_netcdf
@@ -104,6 +104,25 @@ def test_refuses_a_network_grid():
 def test_bad_parameters_are_named(kwargs, match):
     with pytest.raises((ValueError, TypeError), match=match):
         BedloadDNS(channel(), **kwargs)
+
+
+@pytest.mark.parametrize("case", ["int depth", "depth at links", "gradient at nodes", "d50 at links",
+                                  "missing depth"])
+def test_input_fields_of_wrong_dtype_or_location_are_named(case):
+    grid = RasterModelGrid((3, 4))
+    grid.add_zeros("topographic__elevation", at="node")
+    if case != "missing depth":
+        at, dtype = ("link", float) if case == "depth at links" else ("node", int if case == "int depth" else float)
+        grid.add_zeros("surface_water__depth", at=at, dtype=dtype)
+    if case == "gradient at nodes":
+        grid.add_zeros("water_surface__gradient", at="node")
+    if case == "d50 at links":
+        grid.add_zeros("channel_bottom_sediment_grain__d50_diameter", at="link")
+    field = {"gradient at nodes": "water_surface__gradient",
+             "d50 at links": "channel_bottom_sediment_grain__d50_diameter"}.get(case, "surface_water__depth")
+    with pytest.raises(TypeError, match=field) as err:
+        BedloadDNS(grid)
+    assert isinstance(err.value, FieldError)
 
 
 # --------------------------------------------------------------- skip rules
