@@ -4,7 +4,8 @@
 writes ``bedload_demo.nc`` and ``bedload_demo.png``; ``bedload-dns bed``
 deposits the default bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm)
 and prints its pocket friction angles by size class; ``bedload-dns patch
---shields 0.1`` runs one patch under a log-law flow and writes its dataset.
+--shields 0.1`` runs one patch under a log-law flow and writes its dataset;
+``bedload-dns bench [--quick] [names]`` runs the benchmarks of ``benchmarks/``.
 """
 
 import argparse
@@ -77,6 +78,36 @@ def _bed(args):
     return 0
 
 
+def benchmark_dir():
+    """The ``benchmarks/`` folder of the source tree this package runs from (editable installs)."""
+    import pathlib
+
+    return pathlib.Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _bench(args):
+    import importlib.util
+
+    folder = benchmark_dir()
+    # validation.py is a sweep driven by its own arguments: run it as a script
+    available = sorted(p.stem for p in folder.glob("*.py") if p.stem != "validation") if folder.is_dir() else []
+    if not available:
+        raise ValueError(f"no benchmarks found in {folder}: bedload-dns bench runs from a source checkout "
+                         "(pip install -e .)")
+    names = args.names or available
+    unknown = sorted(set(names) - set(available))
+    if unknown:
+        raise ValueError(f"unknown benchmark {', '.join(unknown)}; available: {', '.join(available)}")
+    for name in names:
+        print(f"## {name}{' (quick)' if args.quick else ''}\n", flush=True)
+        spec = importlib.util.spec_from_file_location(f"benchmark_{name}", folder / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        module.main(["--quick"] if args.quick else [])
+        print(flush=True)
+    return 0
+
+
 def _bed_from(args):
     return GrainBed.deposit(length=args.length * args.d50, width=args.width * args.d50, d50=args.d50,
                             sigma_phi=args.sigma_phi, layers=args.layers, seed=args.seed)
@@ -122,6 +153,10 @@ def build_parser():
     demo.add_argument("--figure", default="bedload_demo.png", help="PNG map to write ('' for none)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
+    bench = sub.add_parser("bench", help="run the benchmarks of benchmarks/ (validation.py runs as a script)")
+    bench.add_argument("names", nargs="*", help="benchmark names (file stems in benchmarks/)")
+    bench.add_argument("--quick", action="store_true", help="each benchmark's quick preset")
+    bench.set_defaults(func=_bench)
     bed = sub.add_parser("bed", help="deposit the default bed and print its pocket angles")
     _add_bed_arguments(bed)
     bed.set_defaults(func=_bed)

@@ -1,22 +1,19 @@
-"""The benchmark scripts' quick presets run, so that the scripts cannot rot."""
-
-import importlib.util
-import pathlib
+"""``bedload-dns bench --quick`` runs the benchmark scripts' quick presets, so that they cannot rot."""
 
 import pytest
 
-BENCHMARKS = pathlib.Path(__file__).parents[1] / "benchmarks"
-
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from landlab_bedload_dns.cli import benchmark_dir, main
 
 
 @pytest.mark.parametrize("name", ["component", "deposit"])
 def test_quick_preset_runs(name, capsys):
-    load(name).main(["--quick"])
+    assert main(["bench", "--quick", name]) == 0
     out = capsys.readouterr().out
-    assert "|---|" in out
+    assert f"## {name} (quick)" in out and "|---|" in out
+
+
+def test_bench_names_the_available_benchmarks(capsys):
+    assert main(["bench", "--quick", "no_such_benchmark"]) == 2
+    err = capsys.readouterr().err
+    assert "no_such_benchmark" in err and "component" in err
+    assert (benchmark_dir() / "component.py").is_file()
