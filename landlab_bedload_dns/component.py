@@ -34,10 +34,12 @@ from landlab import Component, FieldError
 from landlab.grid.base import ModelGrid
 
 from ._validation import non_negative, one_of, positive, positive_int
+from .diagnostics import PatchSizeWarning, warn
 from .flow import SyntheticTurbulence, TurbulenceRecord
 from .grid_vectors import link_flux_from_node_vectors, node_gradient_vectors
 from .options import PhysicsOptions
 from .parallel import PatchSample, PatchSpec, PatchTask, run_tasks
+from .patch import SMALL_PATCH
 from .pockets import bed_pocket_angles
 from .response import CURVE_FIELDS, ResponseCurve
 
@@ -228,6 +230,11 @@ class BedloadDNS(Component):
         opts = {"turbulence": turbulence, "amplitude": self._amplitude, "dt": dt_patch, **physics_options}
         self._patch_options = tuple(sorted(opts.items()))
         self._sigma_f = self._fluctuation_std(turbulence)
+        if self._spec(self._d50, 0).small:
+            warn(PatchSizeWarning, f"patches of {self._length:g} x {self._width:g} D50 are shorter than "
+                                   f"{SMALL_PATCH:g} of their largest grains (D50 * 2**(2 sigma_phi) = "
+                                   f"{2.0 ** (2.0 * self._sigma_phi):.3g} D50): node fluxes will be noisy and "
+                                   "grains meet their own periodic images (docs/component.md)")
         self._patches = {}              # core node -> its Patch
         self._last = {}                 # core node -> PatchSample of its last run
         self._beds = {}                 # bed key -> {"threshold", "pockets"}

@@ -21,12 +21,14 @@ import copy
 import dataclasses
 import math
 import time
+import warnings
 
 import numpy as np
 from tqdm import tqdm
 
 from .bed import GrainBed
-from .patch import Patch
+from .diagnostics import PatchSizeWarning
+from .patch import SMALL_PATCH, Patch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,11 +58,18 @@ class PatchSpec:
     seed: int
     patch_options: tuple = ()
 
+    @property
+    def small(self):
+        """Is the patch shorter or narrower than SMALL_PATCH of its largest possible grain (2**(2 sigma_phi) D50)?"""
+        return min(self.length, self.width) < SMALL_PATCH * 2.0 ** (2.0 * self.sigma_phi)
+
     def build(self, shields):
         """Deposit the bed and make the patch at ``shields``."""
         bed = GrainBed.deposit(length=self.length * self.d50, width=self.width * self.d50, d50=self.d50,
                                sigma_phi=self.sigma_phi, layers=self.layers, seed=self.seed)
-        return Patch(bed, shields=shields, seed=self.seed, **dict(self.patch_options))
+        with warnings.catch_warnings():          # whoever makes the specs warns once for all (BedloadDNS does)
+            warnings.simplefilter("ignore", PatchSizeWarning)
+            return Patch(bed, shields=shields, seed=self.seed, **dict(self.patch_options))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -25,6 +25,7 @@ from . import integrator as kern
 from ._validation import non_negative, positive
 from .bed import GrainBed
 from .cells import CellList
+from .diagnostics import FloorWarning, PatchSizeWarning, logger, warn
 from .flow import (
     FLOW_LOG_LAW,
     FLOW_UNIFORM,
@@ -41,6 +42,8 @@ from .states import FIXED, FREE, REST, ROLL1, ROLL2, STATE_NAMES  # noqa: F401  
 
 #: Default time step (s), pending the run-time against error benchmark.
 DEFAULT_DT = 1.0e-3
+#: A patch shorter or narrower than this many of its largest grain gets a PatchSizeWarning.
+SMALL_PATCH = 6.0
 #: The datum is moved only when the crest has moved by more than this many D50.
 DATUM_TOLERANCE = 0.01
 _EVENT_LOG = 20000
@@ -105,6 +108,11 @@ class Patch:
         self.bed = bed.copy()
         self.time = 0.0
         self._flow_changes = 0
+        d_max = float(bed.diameters.max())
+        if min(bed.length, bed.width) < SMALL_PATCH * d_max:
+            warn(PatchSizeWarning, f"the patch ({bed.length:.4g} x {bed.width:.4g} m) is shorter than {SMALL_PATCH:g} "
+                                   f"of its largest grain ({d_max:.4g} m) in at least one direction: the grain meets "
+                                   "its own periodic image's wake and neighbours")
         self._par = o.to_array()
         self._par[P_FLOW_KIND] = FLOW_LOG_LAW if u_star > 0.0 else FLOW_UNIFORM
         self._par[P_USTAR] = u_star
@@ -373,6 +381,7 @@ class Patch:
             bar.update(steps)
             if code == kern.LOST:
                 bar.close()
+                logger.error("grain %d lost at t = %.6g s", grain, fdiag[kern.F_LOST_TIME])
                 raise RuntimeError(
                     f"grain {grain} was lost at t = {fdiag[kern.F_LOST_TIME]:.6g} s near "
                     f"({fdiag[kern.F_LOST_X]:.4g}, {fdiag[kern.F_LOST_Y]:.4g}, {fdiag[kern.F_LOST_Z]:.4g}) m: "
@@ -395,6 +404,13 @@ class Patch:
         bar.close()
         if window_counts is None:
             window_counts = np.zeros_like(counts)
+        floor = events[: min(nev[0], _EVENT_LOG)]
+        floor = floor[floor[:, 3] == FIXED]
+        if counts[kern.C_FLOOR] > 0:
+            where = (f"; first: grain {int(floor[0, 1])} at t = {floor[0, 0]:.6g} s near ({floor[0, 4]:.4g}, "
+                     f"{floor[0, 5]:.4g}, {floor[0, 6]:.4g}) m" if floor.size else "")
+            warn(FloorWarning, f"{int(counts[kern.C_FLOOR])} grains reached the floor of the patch and were fixed "
+                               f"there (the mobile bed was eroded through){where}")
         tol = 1e-6 * self._d_min
         if fdiag[kern.F_MAX_OVERLAP] > tol:
             raise RuntimeError(f"grains overlapped by {fdiag[kern.F_MAX_OVERLAP]:.3g} m, more than the "

@@ -393,3 +393,12 @@ def test_a_patch_failing_mid_step_leaves_fields_and_every_patch_as_they_were():
     for n, p in comp.patches.items():
         assert p.time == state[n][0]
         np.testing.assert_array_equal(p.bed.positions, state[n][1])
+
+
+def test_small_patches_give_one_warning_for_the_component():
+    from landlab_bedload_dns.diagnostics import PatchSizeWarning
+
+    with pytest.warns(PatchSizeWarning, match="12 x 8 D50") as caught:
+        comp = BedloadDNS(channel(shape=(3, 5)), **SMALL)
+        comp.run_one_step(60.0)
+    assert len([w for w in caught if w.category is PatchSizeWarning]) == 1

@@ -84,3 +84,17 @@ def test_flux_stderr_by_blocking_sees_correlation():
     sigma = 1 / np.sqrt(1 - phi**2)
     expected = sigma * np.sqrt((1 + phi) / (1 - phi) / n)
     assert res.flux_stderr == pytest.approx(expected, rel=0.35)
+
+
+def test_small_patch_and_a_grain_reaching_the_floor_give_warnings():
+    from landlab_bedload_dns.diagnostics import FloorWarning, PatchSizeWarning
+
+    d = 0.001
+    fixed = np.array([[0.5, 0.5, 0.5], [3.5, 0.5, 0.5], [0.5, 3.5, 0.5], [3.5, 3.5, 0.5]]) * d
+    falling = np.array([[2.0, 2.0, 3.0]]) * d           # above a gap in the fixed layer
+    bed = GrainBed.from_arrays(np.vstack([fixed, falling]), np.full(5, d), [1, 1, 1, 1, 0], 4.5 * d, 4.5 * d)
+    with pytest.warns(PatchSizeWarning, match="largest grain"):
+        patch = Patch(bed)
+    with pytest.warns(FloorWarning, match=r"1 grains reached the floor.*first: grain 4 at t = "):
+        res = patch.run(duration=0.1)
+    assert res.diagnostics["reached_floor"] == 1
