@@ -127,6 +127,14 @@ class BedloadDNS(Component):
     **physics_options
         Keywords of :class:`~landlab_bedload_dns.options.PhysicsOptions`
         (``rho``, ``rho_s`` and ``g`` also set ``tau = rho g h S``).
+
+    References
+    ----------
+    **Required Software Citation(s) Specific to this Component**
+
+    Schmeeckle, M. W., Nelson, J. M. (2003). Direct numerical simulation of
+    bedload transport using a local, dynamic boundary condition.
+    Sedimentology 50(2), 279-301. https://doi.org/10.1046/j.1365-3091.2003.00555.x
     """
 
     _name = "BedloadDNS"
