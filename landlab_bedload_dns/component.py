@@ -124,6 +124,10 @@ class BedloadDNS(Component):
         Grain-integrator time step (s); the Patch default otherwise.
     progress : bool
         Show a progress bar over each step's patch runs.
+    reuse_steady : bool
+        Reuse a node's last result without a run when the flow is steady, its
+        tau* unchanged and nothing moved at the end of its last run (exact);
+        False runs it anyway (for the skip-savings benchmark).
     **physics_options
         Keywords of :class:`~landlab_bedload_dns.options.PhysicsOptions`
         (``rho``, ``rho_s`` and ``g`` also set ``tau = rho g h S``).
@@ -194,7 +198,8 @@ class BedloadDNS(Component):
                  sample_duration=0.5, spinup=0.2, turbulence="synthetic", amplitude=1.0, strategy="direct",
                  curve_spacing=0.25, curve_duration=None, curve_beds=4, d50_tolerance=0.05, min_depth=None,
                  skip_below="auto",
-                 executor=None, batch_size=None, seed=0, dt_patch=None, progress=False, **physics_options):
+                 executor=None, batch_size=None, seed=0, dt_patch=None, progress=False, reuse_steady=True,
+                 **physics_options):
         if not isinstance(grid, ModelGrid):
             raise TypeError(f"BedloadDNS needs a two-dimensional Landlab grid with cells (RasterModelGrid, "
                             f"HexModelGrid), got {type(grid).__name__}")
@@ -232,6 +237,7 @@ class BedloadDNS(Component):
             raise ValueError(f"seed must be a whole number, got {seed!r}")
         self._seed = int(seed)
         self._progress = bool(progress)
+        self._reuse_steady = bool(reuse_steady)
         self._options = PhysicsOptions(**physics_options)
         if dt_patch is not None:
             positive("dt_patch", dt_patch)
@@ -357,7 +363,7 @@ class BedloadDNS(Component):
                "curve_spacing": self._curve_spacing, "curve_duration": self._curve_duration,
                "curve_beds": self._curve_beds,
                "d50_tolerance": self._d50_tolerance, "min_depth": self._min_depth,
-               "skip_below": self._skip_below, "seed": self._seed}
+               "skip_below": self._skip_below, "reuse_steady": self._reuse_steady, "seed": self._seed}
         for k, v in self._patch_options:
             out.setdefault(k, v)
         for k, v in self._options.as_dict().items():
@@ -464,7 +470,8 @@ class BedloadDNS(Component):
             for n in active:
                 last = self._last.get(n)
                 patch = self._patches.get(n)
-                if (patch is not None and last is not None and self._sigma_f * self._amplitude == 0.0
+                if (self._reuse_steady and patch is not None and last is not None
+                        and self._sigma_f * self._amplitude == 0.0
                         and last.shields == shields[n] and patch._nmov[0] == 0):
                     steady.append(n)
                     samples[n] = last

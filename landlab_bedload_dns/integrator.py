@@ -75,6 +75,7 @@ from .options import (
     P_NU,
     P_REACH,
     P_REST_MODEL,
+    P_RETEST_ALL,
     P_RHO,
     P_RHO_S,
     P_S0,
@@ -1486,6 +1487,11 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
                                                      nxt, buf, r_max, gconst[i], G_SHEL)
                 gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
+        if par[P_RETEST_ALL] > 0.0:         # the skip of unchanged resting grains switched off
+            for i in range(pos.shape[0]):
+                if state[i] == REST:
+                    forget_tested_range(i, gconst)
+                    mark_dirty(i, dirty, dirty_list, ndirty)
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)

@@ -35,7 +35,9 @@ MODES = {"roll": 0, "slide": 1}
 # the flow's state, written by the Patch: kind, u*, datum, z0, amplitude, turbulence grid
 (P_FLOW_KIND, P_USTAR, P_ZD, P_Z0, P_AMP, P_FL_T0, P_FL_DT) = range(26, 33)
 P_FLUID_ACC = 33
-N_PARAMS = 34
+# benchmark switch set by Patch.set_skips, not a physics option: re-test every REST grain every step
+P_RETEST_ALL = 34
+N_PARAMS = 35
 
 
 @dataclasses.dataclass(frozen=True)

@@ -36,7 +36,18 @@ from .flow import (
     surface_grains,
 )
 from .forces import exposure_factor
-from .options import P_AMP, P_FL_DT, P_FL_T0, P_FLOW_KIND, P_INV_UC, P_USTAR, P_Z0, P_ZD, PhysicsOptions
+from .options import (
+    P_AMP,
+    P_FL_DT,
+    P_FL_T0,
+    P_FLOW_KIND,
+    P_INV_UC,
+    P_RETEST_ALL,
+    P_USTAR,
+    P_Z0,
+    P_ZD,
+    PhysicsOptions,
+)
 from .pockets import DEFAULT_CLASS_EDGES, bed_pocket_angles, pocket_angle_statistics
 from .states import FIXED, FREE, REST, ROLL1, ROLL2, STATE_NAMES  # noqa: F401  (doctest)
 
@@ -108,6 +119,7 @@ class Patch:
         self.bed = bed.copy()
         self.time = 0.0
         self._flow_changes = 0
+        self._skip_buried = True
         d_max = float(bed.diameters.max())
         if min(bed.length, bed.width) < SMALL_PATCH * d_max:
             warn(PatchSizeWarning, f"the patch ({bed.length:.4g} x {bed.width:.4g} m) is shorter than {SMALL_PATCH:g} "
@@ -168,6 +180,26 @@ class Patch:
         self._update_flow(first=True)
         if isinstance(self.turbulence, SyntheticTurbulence):
             self._setup_turbulence()
+
+    def set_skips(self, buried=True, unchanged_resting=True):
+        """Switch the exact work-saving skips on or off (for the skip-savings benchmark).
+
+        Parameters
+        ----------
+        buried : bool
+            Buried grains (top below ``z_d + z0``, where the log law is zero)
+            get no forcing; off: every stationary grain is treated as exposed.
+        unchanged_resting : bool
+            A resting grain is re-tested only when its forcing or supports
+            changed; off: every resting grain is re-tested every step.
+
+        Both skips are exact: switching them off changes the cost, not the
+        result.
+        """
+        self._skip_buried = bool(buried)
+        self._par[P_RETEST_ALL] = 0.0 if unchanged_resting else 1.0
+        if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+            self._update_flow(first=True)
 
     def save(self, path):
         """Checkpoint the patch (bed, integrator state, turbulence and its random state) to netCDF.
@@ -280,6 +312,8 @@ class Patch:
             self._par[P_ZD] = z_d
         self._n_surface = int(surface.sum())
         exposed = top > self._par[P_ZD] + self._par[P_Z0]
+        if not self._skip_buried:
+            exposed = np.ones_like(exposed)
         return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
                                     bed.width, c.levels, c.z0, c.head, c.next, self._r_max, self._dirty,
                                     self._dirty_list, self._ndirty)
