@@ -17,8 +17,8 @@ on the resting and buried bed is estimated from the cost of one REST test (from 
 re-test run) times the re-tests done, plus the measured time of the flow refreshes.
 
 Component level, on a 12 x 12 grid of small patches (12 x 8 D50, 2 layers): the below-threshold
-skip (``skip_below="auto"`` against 0, on a channel with a shallow margin) and the steady-flow reuse
-(``reuse_steady``, steady flow at low stage over two steps).
+skip (``skip_below="auto"`` against 0, on a riffle-pool channel whose pool is far below threshold)
+and the steady-flow reuse (``reuse_steady``, steady flow at low stage over two steps).
 """
 
 import argparse
@@ -80,9 +80,13 @@ def patch_rows(quick):
     return rows
 
 
-def channel(shape, depth_low, depth_high, slope=0.0165 / 2):
+def channel(shape, depth_low, depth_high, slope=0.0165 / 2, pool_slope=None):
+    """A channel; with ``pool_slope`` the downstream half is that flat (a pool below threshold)."""
     grid = RasterModelGrid(shape, xy_spacing=5.0)
-    grid.add_field("topographic__elevation", slope * (grid.x_of_node.max() - grid.x_of_node), at="node")
+    x = grid.x_of_node
+    half = 0.5 * x.max()
+    drop = slope * x if pool_slope is None else np.where(x < half, slope * x, slope * half + pool_slope * (x - half))
+    grid.add_field("topographic__elevation", drop.max() - drop, at="node")
     y = grid.y_of_node / grid.y_of_node.max()
     grid.add_field("surface_water__depth", depth_low + (depth_high - depth_low) * y, at="node")
     grid.set_closed_boundaries_at_grid_edges(False, True, True, True)
@@ -93,10 +97,11 @@ def component_rows(quick):
     shape = (5, 5) if quick else (12, 12)
     small = {"patch_length": 12, "patch_width": 8, "layers": 2, "sample_duration": 0.1, "spinup": 0.05, "seed": 1}
     rows = []
-    # below threshold: depths 0.005-0.1 m, tau* = 0.005-0.1 across the channel
+    BedloadDNS(channel((3, 4), 0.05, 0.1), **small).run_one_step(60.0)       # compile outside the timings
+    # below threshold: depth 0.05-0.1 m; riffle tau* = 0.05-0.1, pool (downstream half) tau* = 0.0015-0.003
     out = {}
     for skip in ("auto", 0.0):
-        grid = channel(shape, 0.005, 0.1)
+        grid = channel(shape, 0.05, 0.1, pool_slope=0.00025)
         comp = BedloadDNS(grid, skip_below=skip, **small)
         t0 = time.perf_counter()
         comp.run_one_step(60.0)

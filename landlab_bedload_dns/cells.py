@@ -105,6 +105,12 @@ def cell_query(levels, z0, head, nxt, x, y, reach, zlo, zhi, out):
     are farther: callers test distances).  Writes indices into ``out`` and
     returns their number; each grain appears once.
     """
+    return cell_query_box(levels, z0, head, nxt, x, y, reach, reach, zlo, zhi, out)
+
+
+@njit(cache=True)
+def cell_query_box(levels, z0, head, nxt, x, y, half_x, half_y, zlo, zhi, out):
+    """:func:`cell_query` with its own half-widths in x and y (a strip upstream of a grain)."""
     count = 0
     for lev in range(levels.shape[0]):
         rmax = levels[lev, _RMAX]
@@ -115,9 +121,10 @@ def cell_query(levels, z0, head, nxt, x, y, reach, zlo, zhi, out):
         ny = int(levels[lev, _NY])
         nz = int(levels[lev, _NZ])
         off = int(levels[lev, _OFF])
-        ext = reach + rmax
-        ix0, cx = _axis_range(x - ext, x + ext, cwx, nx)
-        iy0, cy = _axis_range(y - ext, y + ext, cwy, ny)
+        ex = half_x + rmax
+        ey = half_y + rmax
+        ix0, cx = _axis_range(x - ex, x + ex, cwx, nx)
+        iy0, cy = _axis_range(y - ey, y + ey, cwy, ny)
         # clamp in floating point before truncating: zlo, zhi may be +-1e300
         # (numba's math.floor returns an int64, which such values overflow)
         iz0 = int(min(max((zlo - rmax - z0) / cwz, 0.0), nz - 1.0))

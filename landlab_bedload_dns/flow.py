@@ -41,7 +41,7 @@ from numba import njit
 from scipy.signal import lfilter
 
 from ._validation import finite, finite_array, non_negative, positive, positive_int
-from .cells import CellList, cell_query
+from .cells import CellList, cell_query, cell_query_box
 from .contacts import min_image
 from .states import FIXED, FREE, REST
 
@@ -159,7 +159,8 @@ def shelter_terms(i, pos, radii, state, length, width, levels, cz0, head, nxt, b
     """
     ri = radii[i]
     ext = reach * r_max          # half of the longest upstream reach, reach * D_max
-    n = cell_query(levels, cz0, head, nxt, pos[i, 0] - ext, pos[i, 1], ext + ri, z_lo, 1e300, buf)
+    # the strip upstream: 0 < dx <= reach D_j <= 2 ext, |dy| < r_i + r_j (the query widens by r_j)
+    n = cell_query_box(levels, cz0, head, nxt, pos[i, 0] - ext, pos[i, 1], ext, ri, z_lo, 1e300, buf)
     count = 0
     for q in range(n):
         j = buf[q]

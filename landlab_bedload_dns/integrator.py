@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .cells import cell_insert, cell_query, cell_remove
+from .cells import cell_insert, cell_query, cell_query_box, cell_remove
 from .contacts import (
     add_scaled,
     cross,
@@ -1175,13 +1175,33 @@ def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
 
 
 @njit(cache=True)
+def shelter_neighbourhood(changed, pos, par, levels, z0, head, nxt, r_max, near):
+    """Mark in ``near`` every grain whose sheltering a grain of ``changed`` can affect.
+
+    Grain ``i`` is sheltered by upstream grains ``j`` with
+    ``0 < x_i - x_j <= reach D_j <= 2 reach r_max`` and ``|y_i - y_j| < r_i + r_j``
+    (``shelter_terms``): the strip downstream of ``j`` is marked.
+    """
+    buf = np.empty(pos.shape[0], dtype=np.int64)
+    ext = par[P_REACH] * r_max
+    for q in range(changed.shape[0]):
+        j = changed[q]
+        n = cell_query_box(levels, z0, head, nxt, pos[j, 0] + ext, pos[j, 1], ext, r_max, -1e300, 1e300, buf)
+        for a in range(n):
+            near[buf[a]] = True
+
+
+@njit(cache=True)
 def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width, levels, z0, head, nxt, r_max,
-                    dirty, dirty_list, ndirty):
+                    dirty, dirty_list, ndirty, near):
     """Bring the exposure and sheltering of stationary grains up to date.
 
     REST grains whose forcing changed (exposure, sheltering, or the datum when
     ``datum_moved``) forget their tested range and are queued for a REST test.
-    Returns the number queued.
+    Sheltering is recomputed for exposed REST grains with ``near`` set (a grain
+    around them moved or changed state since the last refresh; see
+    ``shelter_neighbourhood``), for newly exposed ones, and for all when the
+    datum moved: it cannot have changed elsewhere.  Returns the number queued.
     """
     n = pos.shape[0]
     buf = np.empty(n, dtype=np.int64)
@@ -1196,7 +1216,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
         if e != gconst[i, G_EXPOSED]:
             gconst[i, G_EXPOSED] = e
             changed = True
-        if state[i] == REST and e > 0.0 and sheltered:
+        if state[i] == REST and e > 0.0 and sheltered and (near[i] or changed or math.isnan(gconst[i, G_SX])):
             k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, r_max, tmp, 0)
             if k != int(gconst[i, G_NSHEL]):
                 changed = True

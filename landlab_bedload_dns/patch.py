@@ -120,6 +120,7 @@ class Patch:
         self.time = 0.0
         self._flow_changes = 0
         self._skip_buried = True
+        self._refresh_positions = self._refresh_state = None     # the bed at the last flow refresh
         d_max = float(bed.diameters.max())
         if min(bed.length, bed.width) < SMALL_PATCH * d_max:
             warn(PatchSizeWarning, f"the patch ({bed.length:.4g} x {bed.width:.4g} m) is shorter than {SMALL_PATCH:g} "
@@ -314,9 +315,19 @@ class Patch:
         exposed = top > self._par[P_ZD] + self._par[P_Z0]
         if not self._skip_buried:
             exposed = np.ones_like(exposed)
+        # sheltering can only have changed around grains that moved or changed state since the last refresh
+        near = np.ones(bed.n_grains, dtype=bool)
+        if not moved and self._refresh_positions is not None:
+            changed = np.nonzero(np.any(bed.positions != self._refresh_positions, axis=1)
+                                 | (bed.state != self._refresh_state))[0]
+            near[:] = False
+            kern.shelter_neighbourhood(changed, bed.positions, self._par, c.levels, c.z0, c.head, c.next,
+                                       self._r_max, near)
+        self._refresh_positions = bed.positions.copy()
+        self._refresh_state = bed.state.copy()
         return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
                                     bed.width, c.levels, c.z0, c.head, c.next, self._r_max, self._dirty,
-                                    self._dirty_list, self._ndirty)
+                                    self._dirty_list, self._ndirty, near)
 
     def _setup_turbulence(self):
         """(Re)start the forcing record at the present time."""

@@ -98,3 +98,18 @@ def test_small_patch_and_a_grain_reaching_the_floor_give_warnings():
     with pytest.warns(FloorWarning, match=r"1 grains reached the floor.*first: grain 4 at t = "):
         res = patch.run(duration=0.1)
     assert res.diagnostics["reached_floor"] == 1
+
+
+def test_incremental_flow_refresh_equals_a_full_one():
+    """Sheltering recomputed only around grains that moved gives what recomputing every grain gives."""
+    import copy
+
+    bed = GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=3)
+    patch = Patch(bed, shields=0.06, turbulence="synthetic", seed=2)
+    patch.run(duration=0.055)                          # ends between two refreshes: grains moved since
+    full = copy.deepcopy(patch)
+    full._refresh_positions = None                     # no record of the last refresh: everything is recomputed
+    queued = patch._update_flow()
+    assert full._update_flow() == queued
+    np.testing.assert_array_equal(patch._gconst, full._gconst)
+    np.testing.assert_array_equal(patch._dirty, full._dirty)

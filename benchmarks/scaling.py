@@ -1,0 +1,84 @@
+"""Cost scaling (issue 6): wall time per simulated second against grain count and transport stage.
+
+Run: ``python benchmarks/scaling.py [--quick]``.  One core.  Prints two Markdown tables and the
+fitted exponents, and writes ``benchmarks/results/scaling.csv``.
+
+1. Grain count: beds of 16 x 8 to 160 x 80 D50 (4 layers, sigma_phi = 0.5, D50 = 5 mm, about 1e3
+   to 1e5 grains) at tau* = 0.1 with the synthetic record (A = 1); wall time per simulated second
+   of a window after a spin-up, and the exponent of a power-law fit against the grain count.
+2. Stage: the reference bed (40 x 20 D50) at tau* = 0.03 to 0.4: wall time per simulated second
+   against the share of grains moving, with a fit against the number of moving grains.
+"""
+
+import argparse
+import csv
+import pathlib
+import time
+import warnings
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+
+RESULTS = pathlib.Path(__file__).parent / "results"
+
+
+def cost(bed, shields, spinup, window):
+    patch = Patch(bed, shields=shields, turbulence="synthetic", seed=1)
+    patch.run(duration=spinup)
+    t0 = time.perf_counter()
+    res = patch.run(duration=window)
+    wall = time.perf_counter() - t0
+    return wall / window, float(res.moving_series.mean()), res.einstein_number
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="two small beds, short windows")
+    args = parser.parse_args(argv)
+    warnings.simplefilter("ignore")
+    sizes = [(16, 8), (24, 12)] if args.quick else [(16, 8), (40, 20), (80, 40), (160, 80)]
+    spinup, window = (0.005, 0.005) if args.quick else (0.03, 0.03)
+    stages = (0.05, 0.1) if args.quick else (0.03, 0.05, 0.1, 0.2, 0.4)
+    rows = []
+    cost(GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=1), 0.1, 0.002, 0.002)
+    print("| patch (D50) | grains | wall s per simulated s | mean moving | q* |")
+    print("|---|---|---|---|---|")
+    for lx, ly in sizes:
+        bed = GrainBed.deposit(length=lx * 0.005, width=ly * 0.005, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
+        c, moving, q = cost(bed, 0.1, spinup, window)
+        rows.append({"sweep": "grains", "patch": f"{lx}x{ly}", "grains": bed.n_grains, "shields": 0.1,
+                     "wall_per_sim_s": c, "moving": moving, "q_star": q})
+        print(f"| {lx} x {ly} | {bed.n_grains} | {c:.3g} | {moving:.0f} | {q:.3g} |", flush=True)
+    n = np.array([r["grains"] for r in rows], dtype=float)
+    c = np.array([r["wall_per_sim_s"] for r in rows])
+    print(f"\nwall time per simulated second grows as N^{np.polyfit(np.log(n), np.log(c), 1)[0]:.2f} "
+          f"(N = {int(n.min())} to {int(n.max())} grains)\n")
+    ref = (24, 12) if args.quick else (40, 20)
+    bed = GrainBed.deposit(length=ref[0] * 0.005, width=ref[1] * 0.005, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
+    print("| tau* | grains | mean moving | share moving | wall s per simulated s | q* |")
+    print("|---|---|---|---|---|---|")
+    stage_rows = []
+    for ts in stages:
+        cst, moving, q = cost(bed, ts, spinup, window)
+        stage_rows.append({"sweep": "stage", "patch": f"{ref[0]}x{ref[1]}", "grains": bed.n_grains, "shields": ts,
+                           "wall_per_sim_s": cst, "moving": moving, "q_star": q})
+        print(f"| {ts} | {bed.n_grains} | {moving:.0f} | {moving / bed.n_grains:.3f} | {cst:.3g} | {q:.3g} |",
+              flush=True)
+    m = np.array([r["moving"] for r in stage_rows])
+    cs = np.array([r["wall_per_sim_s"] for r in stage_rows])
+    ok = m > 0
+    if ok.sum() > 1:
+        print(f"\nwall time per simulated second grows as (moving grains)^"
+              f"{np.polyfit(np.log(m[ok]), np.log(cs[ok]), 1)[0]:.2f} over the stages")
+    rows += stage_rows
+    if not args.quick:
+        RESULTS.mkdir(exist_ok=True)
+        with open(RESULTS / "scaling.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+
+
+if __name__ == "__main__":
+    main()
