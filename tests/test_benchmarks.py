@@ -5,7 +5,7 @@ import pytest
 from landlab_bedload_dns.cli import benchmark_dir, main
 
 
-@pytest.mark.parametrize("name", ["component", "deposit", "skips"])
+@pytest.mark.parametrize("name", ["component", "deposit", "scaling", "skips", "time_vs_error"])
 def test_quick_preset_runs(name, capsys):
     assert main(["bench", "--quick", name]) == 0
     out = capsys.readouterr().out

@@ -1,0 +1,111 @@
+"""The package against YADE (DEM with HydroForceEngine), same bed and flow, side by side (issue 6).
+
+Run: ``python benchmarks/yade_compare.py [--quick]`` where YADE is installed (Debian package
+``yade``; the script says so and stops otherwise).  One core for each code.  Prints a Markdown table
+and writes ``benchmarks/results/yade_compare.csv``.
+
+The bed: uniform 5 mm grains deposited by the package (20 x 10 D50 periodic box, 4 layers, seed 1),
+the same centres and fixed bottom layer given to YADE (``benchmarks/yade/scene.py``).  The flow: the
+package's log law (datum 0.25 D50 below the mean crest, z0 = 2 D50 / 30, kappa = 0.41), steady, no
+turbulence, no lift, Dallavalle drag at the grain centre, buoyancy; YADE gets the profile on a
+D50 / 20 grid, fixed in time.  The package runs with ``shelter=False``, ``added_mass_coefficient=0``
+and ``drag_evaluation="centre"`` so that both codes apply the same fluid force (its default model,
+with sheltering, added mass and drag integrated over the exposed height, is shown too).  Contacts
+differ by construction: the package's rigid grains with event-located impacts and the Stokes-number
+restitution rule; YADE's soft spheres (ViscElMat, restitution 0.5, friction tan = 0.5, contact time
+5e-4 s, step 2.5e-5 s).
+"""
+
+import argparse
+import csv
+import json
+import math
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.options import P_Z0
+
+HERE = pathlib.Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+SAME_FORCE = {"shelter": False, "added_mass_coefficient": 0.0, "drag_evaluation": "centre"}
+
+
+def run_ours(bed, shields, spinup, window, **options):
+    patch = Patch(bed, shields=shields, **options)
+    t0 = time.perf_counter()
+    res = patch.run(duration=window, spinup=spinup)
+    wall = time.perf_counter() - t0
+    return res.einstein_number, res.einstein_stderr, wall
+
+
+def run_yade(bed, shields, spinup, window, folder):
+    datum_patch = Patch(bed, shields=shields, **SAME_FORCE)
+    path = folder / "bed.npz"
+    np.savez(path, positions=bed.positions, diameters=bed.diameters, fixed=bed.fixed, length=bed.length,
+             width=bed.width, datum=datum_patch.datum, z0=datum_patch._par[P_Z0], d50=bed.d50)
+    out = folder / f"yade_{shields}.json"
+    cmd = ["yade", "-n", "-j1", "-x", str(HERE / "yade" / "scene.py"), str(path), str(shields), str(spinup),
+           str(window), str(out)]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=3600)
+    result = json.loads(out.read_text())
+    q = np.asarray(result["q_series"])
+    # standard error by blocking the 1 ms samples, as the package does
+    best = math.nan
+    x = q.copy()
+    while x.size >= 8:
+        se = x.std(ddof=1) / math.sqrt(x.size)
+        best = se if not best >= se else best
+        x = 0.5 * (x[: 2 * (x.size // 2): 2] + x[1: 2 * (x.size // 2): 2])
+    scale = math.sqrt(1.65 * 9.81 * bed.d50**3)
+    return result["q_star"], best / scale, result["wall_s"], result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one stage, short windows")
+    args = parser.parse_args(argv)
+    if shutil.which("yade") is None:
+        print("YADE is not installed (Debian package 'yade'): nothing to compare.")
+        return
+    warnings.simplefilter("ignore")
+    stages = (0.1,) if args.quick else (0.06, 0.1, 0.2, 0.4)
+    spinup, window = (0.01, 0.02) if args.quick else (0.1, 0.3)
+    bed = GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=1)
+    Patch(bed, shields=0.1).run(duration=0.005)                     # compile outside the timings
+    rows = []
+    print(f"{bed.n_grains} uniform 5 mm grains ({int(bed.fixed.sum())} fixed), {spinup} s spin-up, {window} s window")
+    print()
+    print("| tau* | q* YADE | q* package (same fluid force) | q* package (default model) | ratio package / YADE | "
+          "wall s per simulated s: YADE | package | YADE / package |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for ts in stages:
+            qy, sey, wy, info = run_yade(bed, ts, spinup, window, pathlib.Path(tmp))
+            qo, seo, wo = run_ours(bed, ts, spinup, window, **SAME_FORCE)
+            qd, sed, _ = run_ours(bed, ts, spinup, window)
+            sim = spinup + window
+            row = {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
+                   "q_star_same_force_se": seo, "q_star_default": qd, "q_star_default_se": sed,
+                   "wall_per_sim_yade": wy / sim, "wall_per_sim_package": wo / sim, "speed_ratio": wy / wo,
+                   "yade_steps": info["steps"], "yade_dt": info["dt"]}
+            rows.append(row)
+            print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
+                  f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} |", flush=True)
+    if not args.quick:
+        RESULTS.mkdir(exist_ok=True)
+        with open(RESULTS / "yade_compare.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
