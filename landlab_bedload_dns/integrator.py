@@ -1124,8 +1124,15 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
 # ------------------------------------------------------------------ forcing
 @njit(cache=True)
 def turbulence_at(t, fluct, par):
-    """Normalised fluctuation ``f`` at time ``t`` from the record on its grid."""
+    """Normalised fluctuation ``f`` at time ``t`` from the record on its grid.
+
+    A time within 1e-9 of a grid point reads that point: step times reached
+    by different sums of steps (a run split in pieces) read the same value.
+    """
     u = (t - par[P_FL_T0]) / par[P_FL_DT]
+    nearest = math.floor(u + 0.5)
+    if abs(u - nearest) < 1e-9:
+        u = nearest
     m = fluct.shape[0]
     k = int(min(max(math.floor(u), 0.0), m - 2.0))
     w = min(max(u - k, 0.0), 1.0)

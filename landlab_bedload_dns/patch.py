@@ -119,6 +119,7 @@ class Patch:
         self.bed = bed.copy()
         self.time = 0.0
         self._flow_changes = 0
+        self._steps = 0                    # steps integrated over the patch's life
         self._skip_buried = True
         self._refresh_positions = self._refresh_state = None     # the bed at the last flow refresh
         d_max = float(bed.diameters.max())
@@ -409,7 +410,9 @@ class Patch:
         while done < total:
             if done == n_spin:
                 window_counts = counts.copy()
-            stops = [total - done, update - done % update]
+            # the flow is refreshed every `update` steps of the patch's whole life, so a run split in
+            # pieces refreshes where one long run would
+            stops = [total - done, update - self._steps % update]
             if done < n_spin:
                 stops.append(n_spin - done)
             if record_every is not None:
@@ -436,7 +439,8 @@ class Patch:
                 raise RuntimeError(
                     f"step {done} needs {grain} sub-steps (max_substeps={self.options.max_substeps}): "
                     f"dt={self.dt!r} is too large for the grain speeds; use a smaller dt")
-            if done % update == 0 and self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+            self._steps += steps
+            if self._steps % update == 0 and self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
                 self._update_flow()
                 if done > n_spin:
                     n_surface.append(self._n_surface)

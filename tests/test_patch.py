@@ -113,3 +113,16 @@ def test_incremental_flow_refresh_equals_a_full_one():
     assert full._update_flow() == queued
     np.testing.assert_array_equal(patch._gconst, full._gconst)
     np.testing.assert_array_equal(patch._dirty, full._dirty)
+
+
+def test_a_run_split_anywhere_equals_one_run():
+    """Flow refreshes follow the patch's own step count, not the run's: pieces of 37 and 63 steps = 100."""
+    bed = GrainBed.deposit(length=0.06, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=4)
+    one = Patch(bed, shields=0.1, turbulence="synthetic", seed=3)
+    one.run(duration=0.1)
+    pieces = Patch(bed, shields=0.1, turbulence="synthetic", seed=3)
+    pieces.run(duration=0.037)
+    pieces.run(duration=0.063)
+    np.testing.assert_array_equal(pieces.bed.positions, one.bed.positions)
+    np.testing.assert_array_equal(pieces.bed.velocities, one.bed.velocities)
+    assert pieces.time == pytest.approx(one.time, abs=1e-12)
