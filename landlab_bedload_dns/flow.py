@@ -322,6 +322,9 @@ class SyntheticTurbulence:
         ``sigma_u / u*`` at ``z_ref`` (2.0: Nezu & Nakagawa near the bed).
     integral_time : float
         Integral time in ``D50 / u*``.
+    points_per_integral_time : int
+        Resolution of the record's own time grid (:meth:`grid_step`); linear
+        interpolation between its points keeps 99.5 % of the variance at 64.
 
     Examples
     --------
@@ -332,12 +335,22 @@ class SyntheticTurbulence:
     (1.0, True)
     """
 
-    def __init__(self, intensity=2.0, integral_time=5.0, datum_offset=DATUM_OFFSET, ks_over_d50=KS_OVER_D50):
+    def __init__(self, intensity=2.0, integral_time=5.0, datum_offset=DATUM_OFFSET, ks_over_d50=KS_OVER_D50,
+                 points_per_integral_time=64):
         self.intensity = non_negative("intensity", intensity)
         self.integral_time = positive("integral_time", integral_time)
+        self.points_per_integral_time = positive_int("points_per_integral_time", points_per_integral_time)
         self.datum_offset = finite("datum_offset", datum_offset)
         self.ks_over_d50 = positive("ks_over_d50", ks_over_d50)
         self._rng = None
+
+    def grid_step(self, u_star, d50):
+        """Spacing (s) of the record's own time grid: the integral time over ``points_per_integral_time``.
+
+        A Patch draws the record on this grid and interpolates it at its step
+        times, so the realisation does not depend on the patch's step.
+        """
+        return self.integral_time * d50 / u_star / self.points_per_integral_time
 
     def start(self, u_star, d50, dt, seed):
         """Fix the scales and seed; the first value is drawn from the stationary law."""

@@ -63,6 +63,7 @@ from .options import (
     P_E_DRY,
     P_ETA_S,
     P_FL_DT,
+    P_FL_ORIGIN,
     P_FL_T0,
     P_FLOW_KIND,
     P_FLUID_ACC,
@@ -1126,16 +1127,24 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
 def turbulence_at(t, fluct, par):
     """Normalised fluctuation ``f`` at time ``t`` from the record on its grid.
 
-    A time within 1e-9 of a grid point reads that point: step times reached
-    by different sums of steps (a run split in pieces) read the same value.
+    The grid is ``par[P_FL_T0] + j par[P_FL_DT]``; ``fluct[0]`` holds grid
+    point ``j = par[P_FL_ORIGIN]``.  Position and weight are taken on the
+    whole grid, so they do not depend on how much of the record was dropped,
+    and a time within 1e-9 steps of a grid point reads that point: a run
+    split in pieces reads exactly what one run reads.
     """
     u = (t - par[P_FL_T0]) / par[P_FL_DT]
     nearest = math.floor(u + 0.5)
     if abs(u - nearest) < 1e-9:
         u = nearest
+    j = math.floor(u)
+    w = u - j
     m = fluct.shape[0]
-    k = int(min(max(math.floor(u), 0.0), m - 2.0))
-    w = min(max(u - k, 0.0), 1.0)
+    k = j - int(par[P_FL_ORIGIN])
+    if k < 0:
+        k, w = 0, 0.0
+    elif k > m - 2:
+        k, w = m - 2, 1.0
     return (1.0 - w) * fluct[k] + w * fluct[k + 1]
 
 
@@ -1464,10 +1473,13 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 
 @njit(cache=True)
-def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
+def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
               series, fraction, d_min, r_max):
-    """Advance the patch ``n_steps`` steps of ``dt``.
+    """Advance the patch ``n_steps`` steps of ``dt``, from step ``step0`` of its life.
+
+    Step ``k`` of the patch starts at ``t = k dt`` exactly (a product, not a
+    running sum), so a run split into calls meets the same times as one call.
 
     After step k, ``series[k]`` holds the flux ``q = sum V_i v_x,i / (L W)``
     (m**2/s), the number of moving grains and the sum of their ``v_x`` (m/s),
@@ -1499,7 +1511,7 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
-    t = t0
+    t = step0 * dt
     for step in range(n_steps):
         if par[P_AMP] != 0.0:
             update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
@@ -1547,7 +1559,7 @@ def run_steps(n_steps, dt, t0, pos, vel, state, contacts, supports, gconst, par,
                                      counts, fdiag, events, nev, ids, centres, rsum)
                 if code != OK:
                     return code, step, i
-        t = t0 + (step + 1) * dt
+        t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)
         q_sum = 0.0

@@ -37,7 +37,9 @@ MODES = {"roll": 0, "slide": 1}
 P_FLUID_ACC = 33
 # benchmark switch set by Patch.set_skips, not a physics option: re-test every REST grain every step
 P_RETEST_ALL = 34
-N_PARAMS = 35
+# grid index of the first value the Patch keeps of its turbulence record (it drops what is behind)
+P_FL_ORIGIN = 35
+N_PARAMS = 36
 
 
 @dataclasses.dataclass(frozen=True)

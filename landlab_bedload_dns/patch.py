@@ -39,6 +39,7 @@ from .forces import exposure_factor
 from .options import (
     P_AMP,
     P_FL_DT,
+    P_FL_ORIGIN,
     P_FL_T0,
     P_FLOW_KIND,
     P_INV_UC,
@@ -335,11 +336,16 @@ class Patch:
         self._fluct = np.zeros(2)
         self._par[P_FL_T0] = self.time
         self._par[P_FL_DT] = self.dt
+        self._par[P_FL_ORIGIN] = 0.0
         if isinstance(self.turbulence, SyntheticTurbulence):
+            # the record lives on its own grid (a fraction of its integral time), not on the step grid:
+            # runs with different steps feel the same realisation
+            h = self.turbulence.grid_step(self.shear_velocity, self.bed.d50)
             seed = self.seed if self._flow_changes == 0 else np.random.SeedSequence([self.seed, self._flow_changes])
-            self.turbulence.start(self.shear_velocity, self.bed.d50, self.dt, seed)
-            n_pre = int(math.ceil(self.bed.length * self._par[P_INV_UC] / self.dt)) + 2
-            self._par[P_FL_T0] = self.time - n_pre * self.dt
+            self.turbulence.start(self.shear_velocity, self.bed.d50, h, seed)
+            self._par[P_FL_DT] = h
+            n_pre = int(math.ceil(self.bed.length * self._par[P_INV_UC] / h)) + 2
+            self._par[P_FL_T0] = self.time - n_pre * h
             self._fluct = self.turbulence.next(n_pre + 1)
 
     def _turbulence_until(self, t_end):
@@ -352,20 +358,26 @@ class Patch:
             if need > self.turbulence.duration:
                 raise ValueError(f"turbulence record spans {self.turbulence.duration:.6g} s, too short for a run to "
                                  f"t = {t_end:.6g} s (it must reach {need:.6g} s)")
-            t0 = max(self.time - lag - self.dt, -lag)
-            grid = t0 + self.dt * np.arange(int(math.ceil((t_end + self.dt - t0) / self.dt)) + 2)
-            self._par[P_FL_T0] = t0
-            self._fluct = self.turbulence.fluctuation_at(np.minimum(grid + lag, self.turbulence.duration))
+            # the grid -lag + j dt, kept from the first point a step of this run can read
+            origin = max(0, int(math.floor((self.time - 2.0 * self.dt) / self.dt)))
+            n = int(math.ceil((t_end + lag + self.dt) / self.dt)) + 2 - origin
+            grid = -lag + self.dt * (origin + np.arange(n))
+            self._par[P_FL_T0] = -lag
+            self._par[P_FL_ORIGIN] = float(origin)
+            self._fluct = self.turbulence.fluctuation_at(np.clip(grid + lag, 0.0, self.turbulence.duration))
             return
-        have = self._par[P_FL_T0] + (self._fluct.size - 1) * self.dt
-        if have < t_end + self.dt:
-            extra = int(math.ceil((t_end + self.dt - have) / self.dt)) + 1
+        h = self._par[P_FL_DT]                  # the synthetic record's own grid step
+        origin = int(self._par[P_FL_ORIGIN])
+        have = self._par[P_FL_T0] + (origin + self._fluct.size - 1) * h
+        if have < t_end + self.dt + h:
+            extra = int(math.ceil((t_end + self.dt + h - have) / h)) + 1
             self._fluct = np.concatenate([self._fluct, self.turbulence.next(extra)])
         # drop what no later step can read
-        keep_from = int(max(0, math.floor((self.time - lag - 2 * self.dt - self._par[P_FL_T0]) / self.dt)))
+        first = int(math.floor((self.time - lag - 2 * max(self.dt, h) - self._par[P_FL_T0]) / h))
+        keep_from = max(0, first - origin)
         if keep_from > 0:
             self._fluct = self._fluct[keep_from:].copy()
-            self._par[P_FL_T0] += keep_from * self.dt
+            self._par[P_FL_ORIGIN] = float(origin + keep_from)
 
     def run(self, duration, spinup=0.0, record_every=None, progress=False):
         """Integrate ``spinup`` then ``duration`` seconds; measure over ``duration``.
@@ -419,12 +431,13 @@ class Patch:
                 stops.append(record_every - (done - n_spin) % record_every if done >= n_spin else n_spin - done)
             k = min(stops)
             code, steps, grain = kern.run_steps(
-                k, self.dt, self.time, self.bed.positions, self.bed.velocities, self.bed.state, self.bed.contacts,
+                k, self.dt, self._steps, self.bed.positions, self.bed.velocities, self.bed.state, self.bed.contacts,
                 self.bed.supports, self._gconst, self._par, self._fluct, self.bed.length, self.bed.width,
                 self._cells.levels, self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class,
                 self._moving, self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag,
                 events, nev, series[done:done + k], self._fraction, self._d_min, self._r_max)
-            self.time += steps * self.dt
+            self._steps += steps
+            self.time = self._steps * self.dt
             done += steps
             bar.update(steps)
             if code == kern.LOST:
@@ -439,7 +452,6 @@ class Patch:
                 raise RuntimeError(
                     f"step {done} needs {grain} sub-steps (max_substeps={self.options.max_substeps}): "
                     f"dt={self.dt!r} is too large for the grain speeds; use a smaller dt")
-            self._steps += steps
             if self._steps % update == 0 and self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
                 self._update_flow()
                 if done > n_spin:

@@ -332,3 +332,12 @@ def test_fluid_acceleration_force():
     assert u_c > 0 and g[i, kern.G_DFACTOR] == pytest.approx(amp * 0.1 / np.mean(1.0 + 0.1 * t), rel=1e-9)
     assert with_acc[0] - without[0] == pytest.approx(expected, rel=1e-9)
     assert with_acc[1:] == without[1:]
+
+
+def test_synthetic_record_felt_does_not_depend_on_the_step():
+    """The record lives on its own grid: patches with 1 ms and 0.5 ms steps feel the same f(t)."""
+    bed = GrainBed.deposit(length=0.06, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=2)
+    coarse = Patch(bed, shields=0.1, turbulence="synthetic", dt=1e-3, seed=7).run(duration=0.05)
+    fine = Patch(bed, shields=0.1, turbulence="synthetic", dt=5e-4, seed=7).run(duration=0.05)
+    np.testing.assert_allclose(fine.fluctuation[::2], coarse.fluctuation, rtol=0, atol=1e-12)
+    assert coarse.fluctuation.std() > 0

@@ -115,14 +115,18 @@ def test_incremental_flow_refresh_equals_a_full_one():
     np.testing.assert_array_equal(patch._dirty, full._dirty)
 
 
-def test_a_run_split_anywhere_equals_one_run():
-    """Flow refreshes follow the patch's own step count, not the run's: pieces of 37 and 63 steps = 100."""
+@pytest.mark.parametrize("turbulence, advection", [(None, np.inf), ("synthetic", np.inf), ("synthetic", 0.5)])
+@pytest.mark.parametrize("first", [0.001, 0.037])
+def test_a_run_split_anywhere_equals_one_run(turbulence, advection, first):
+    """Step times are products (k dt), refreshes follow the patch's own step count, the record is read on
+    its whole grid: 100 steps in two runs of any length equal one run of 100 steps."""
     bed = GrainBed.deposit(length=0.06, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=4)
-    one = Patch(bed, shields=0.1, turbulence="synthetic", seed=3)
+    make = lambda: Patch(bed, shields=0.1, turbulence=turbulence, seed=3, advection_velocity=advection)  # noqa: E731
+    one = make()
     one.run(duration=0.1)
-    pieces = Patch(bed, shields=0.1, turbulence="synthetic", seed=3)
-    pieces.run(duration=0.037)
-    pieces.run(duration=0.063)
+    pieces = make()
+    pieces.run(duration=first)
+    pieces.run(duration=0.1 - first)
     np.testing.assert_array_equal(pieces.bed.positions, one.bed.positions)
     np.testing.assert_array_equal(pieces.bed.velocities, one.bed.velocities)
-    assert pieces.time == pytest.approx(one.time, abs=1e-12)
+    assert pieces.time == one.time
