@@ -20,7 +20,6 @@ per wall s, which would make one direct step on 324 nodes take over an hour.
 
 import argparse
 import concurrent.futures
-import csv
 import pathlib
 import time
 
@@ -28,8 +27,8 @@ import numpy as np
 from landlab import RasterModelGrid
 
 from landlab_bedload_dns import BedloadDNS
+from _results import write_rows
 
-RESULTS = pathlib.Path(__file__).parent / "results"
 SMALL = {"patch_length": 12, "patch_width": 8, "layers": 2, "sample_duration": 0.1, "spinup": 0.05}
 
 
@@ -127,12 +126,7 @@ def main(argv=None):
     print(f"\nmean |q*_curve - q*_direct| / mean q*_direct over nodes: {rel:.2f} (node-to-node scatter of "
           f"direct runs dominates it); curve's own largest relative s.e.: {curve.report['curve_rel_error']:.2f}")
     if not args.quick:
-        RESULTS.mkdir(exist_ok=True)
-        with open(RESULTS / "component.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=["case", "nodes", "wall_s", "q_direct", "q_direct_se", "q_curve",
-                                              "q_curve_se"])
-            w.writeheader()
-            w.writerows(rows)
+        write_rows("component", rows)
 
 
 if __name__ == "__main__":

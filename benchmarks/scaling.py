@@ -11,7 +11,6 @@ fitted exponents, and writes ``benchmarks/results/scaling.csv``.
 """
 
 import argparse
-import csv
 import pathlib
 import time
 import warnings
@@ -19,8 +18,8 @@ import warnings
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
+from _results import write_rows
 
-RESULTS = pathlib.Path(__file__).parent / "results"
 
 
 def cost(bed, shields, spinup, window):
@@ -73,11 +72,7 @@ def main(argv=None):
               f"{np.polyfit(np.log(m[ok]), np.log(cs[ok]), 1)[0]:.2f} over the stages")
     rows += stage_rows
     if not args.quick:
-        RESULTS.mkdir(exist_ok=True)
-        with open(RESULTS / "scaling.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_rows("scaling", rows)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ and the steady-flow reuse (``reuse_steady``, steady flow at low stage over two s
 
 import argparse
 import copy
-import csv
 import pathlib
 import time
 import warnings
@@ -32,8 +31,8 @@ import numpy as np
 from landlab import RasterModelGrid
 
 from landlab_bedload_dns import BedloadDNS, GrainBed, Patch
+from _results import write_rows
 
-RESULTS = pathlib.Path(__file__).parent / "results"
 
 
 def patch_rows(quick):
@@ -161,12 +160,7 @@ def main(argv=None):
         print(f"| {r['flow']} | {r['case']} | {r['wall_s']:.3f} | {r['ratio']:.2f} | {r['nodes_skipped']} | "
               f"{r['q_star']:.3g}" + (f" +- {r['q_star_se']:.2g}" if r.get("q_star_se") else "") + " |")
     if not args.quick:
-        RESULTS.mkdir(exist_ok=True)
-        keys = sorted({k for r in rows + crows for k in r})
-        with open(RESULTS / "skips.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows + crows)
+        write_rows("skips", rows + crows)
 
 
 if __name__ == "__main__":

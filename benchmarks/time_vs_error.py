@@ -16,7 +16,6 @@ Run: ``python benchmarks/time_vs_error.py [--quick]``.  One core.  Prints Markdo
 """
 
 import argparse
-import csv
 import math
 import pathlib
 import sys
@@ -27,7 +26,6 @@ import numpy as np
 from scipy.optimize import brentq
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
 
 from landlab_bedload_dns import GrainBed, Patch  # noqa: E402
@@ -41,6 +39,7 @@ from tests.test_integrator import (  # noqa: E402  (the analytic scenes, not cop
     on_top_of_sphere,
     single_grain,
 )
+from _results import RESULTS, write_rows  # noqa: E402  (benchmarks/ is on the path)
 
 
 def timed(fn):
@@ -173,13 +172,7 @@ def main(argv=None):
               f"{r['median_error']:+.1f} +- {r['median_error_se']:.1f} | {r['wall_s']:.1f} | {r['sim_per_wall']:.3f} |",
               flush=True)
     if not args.quick:
-        RESULTS.mkdir(exist_ok=True)
-        rows = analytic + scene
-        keys = sorted({k for r in rows for k in r})
-        with open(RESULTS / "time_vs_error.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
+        write_rows("time_vs_error", analytic + scene)
         plot(analytic, scene, RESULTS / "time_vs_error.png")
 
 

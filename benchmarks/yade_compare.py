@@ -17,7 +17,6 @@ restitution rule; YADE's soft spheres (ViscElMat, restitution 0.5, friction tan 
 """
 
 import argparse
-import csv
 import json
 import math
 import pathlib
@@ -32,9 +31,9 @@ import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.options import P_Z0
+from _results import write_rows
 
 HERE = pathlib.Path(__file__).resolve().parent
-RESULTS = HERE / "results"
 SAME_FORCE = {"shelter": False, "added_mass_coefficient": 0.0, "drag_evaluation": "centre"}
 
 
@@ -100,11 +99,7 @@ def main(argv=None):
             print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
                   f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} |", flush=True)
     if not args.quick:
-        RESULTS.mkdir(exist_ok=True)
-        with open(RESULTS / "yade_compare.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_rows("yade_compare", rows)
 
 
 if __name__ == "__main__":

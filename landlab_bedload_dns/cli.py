@@ -90,7 +90,8 @@ def _bench(args):
 
     folder = benchmark_dir()
     # validation.py is a sweep driven by its own arguments: run it as a script
-    available = sorted(p.stem for p in folder.glob("*.py") if p.stem != "validation") if folder.is_dir() else []
+    available = (sorted(p.stem for p in folder.glob("*.py") if p.stem != "validation" and not p.stem.startswith("_"))
+                 if folder.is_dir() else [])
     if not available:
         raise ValueError(f"no benchmarks found in {folder}: bedload-dns bench runs from a source checkout "
                          "(pip install -e .)")
@@ -98,6 +99,8 @@ def _bench(args):
     unknown = sorted(set(names) - set(available))
     if unknown:
         raise ValueError(f"unknown benchmark {', '.join(unknown)}; available: {', '.join(available)}")
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))           # the scripts share benchmarks/_results.py
     for name in names:
         print(f"## {name}{' (quick)' if args.quick else ''}\n", flush=True)
         spec = importlib.util.spec_from_file_location(f"benchmark_{name}", folder / f"{name}.py")
