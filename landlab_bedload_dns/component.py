@@ -503,7 +503,7 @@ class BedloadDNS(Component):
                                                label=f"curve D50 key {k} rung {r} bed {j}"))
                         rungs.append((k, r))
             results = run_tasks(tasks, self._executor, self._batch_size, progress=self._progress and "curve rungs")
-            curves = {k: _copy_curve(c) for k, c in curves.items()}
+            curves = {k: c.copy() for k, c in curves.items()}
             by_rung = {}
             for key, (_, sample) in zip(rungs, results):
                 by_rung.setdefault(key, []).append(sample)
@@ -571,12 +571,6 @@ class BedloadDNS(Component):
             "curve_rel_error": curve_error if served else math.nan,
             "skip_below": {self._bed_d50(k): b["skip_below"] for k, b in beds.items()}, "wall_time": wall,
         }
-
-
-def _copy_curve(curve):
-    new = ResponseCurve(curve.spacing)
-    new.points = dict(curve.points)
-    return new
 
 
 def _check_field(name, values, where, allow_zero=False, signed=False, at="node"):

@@ -65,6 +65,12 @@ class ResponseCurve:
         self.spacing = float(spacing)
         self.points = {}
 
+    def copy(self):
+        """A curve with the same rungs (the runs themselves are immutable and shared)."""
+        new = ResponseCurve(self.spacing)
+        new.points = dict(self.points)
+        return new
+
     def rung_shields(self, k):
         """Shields number of rung ``k``."""
         return 2.0 ** (k * self.spacing)
