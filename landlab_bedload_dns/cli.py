@@ -32,6 +32,10 @@ def _demo(args):
     core = grid.core_nodes
     print(f"landlab_bedload_dns {__version__}: BedloadDNS on a {grid.shape[0]} x {grid.shape[1]} sloping channel "
           f"({core.size} core nodes, {grid.dx:g} m spacing), {args.strategy} strategy")
+    st = comp.settings
+    print(f"  patches {st['patch_length']:g} x {st['patch_width']:g} D50, {st['layers']:g} layers, "
+          f"{st['sample_duration']:g} s of grain motion per node and step: small for speed, so node fluxes are "
+          "noisy (docs/component.md)")
     print("   time (s)  nodes run  dry  below  steady   mean q*    max q*   bed change (mm)   wall (s)")
     for r in rows:
         print(f"  {r['time']:9.0f} {r['run']:10d} {r['dry']:4d} {r['below']:6d} {r['steady']:7d} "

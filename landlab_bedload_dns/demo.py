@@ -11,12 +11,14 @@ Examples
 """
 
 import time
+import warnings
 
 import numpy as np
 from landlab import RasterModelGrid
 from tqdm import tqdm
 
 from .component import BedloadDNS
+from .diagnostics import PatchSizeWarning
 from .io import write_netcdf
 
 
@@ -81,7 +83,9 @@ def run_demo(output="bedload_demo.nc", figure="bedload_demo.png", steps=3, dt=60
 
         executor = concurrent.futures.ProcessPoolExecutor(workers)
     try:
-        comp = BedloadDNS(grid, executor=executor, progress=False, **options)
+        with warnings.catch_warnings():          # small on purpose; the summary says so
+            warnings.simplefilter("ignore", PatchSizeWarning)
+            comp = BedloadDNS(grid, executor=executor, progress=False, **options)
         z = grid.at_node["topographic__elevation"]
         core = grid.core_nodes
         rows = []
