@@ -1,5 +1,7 @@
 """Property tests (hypothesis) of the pocket geometry: invariances, REST test against tilt test, pockets.
 
+Examples are derandomized, so that CI sees the same cases on every run.
+
 A grain is placed on three supports by trilateration (solved here, independently of the package):
 the point at distance r + r_k from each support centre, on the upper side.
 """
@@ -84,7 +86,7 @@ def rotation_z(angle):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(pockets(), st.floats(0.0, 2 * math.pi), st.floats(0.0, 2 * math.pi),
        st.tuples(coordinate, coordinate, coordinate), st.floats(0.01, 100.0))
 def test_pocket_angle_invariant_under_rotation_translation_scaling(pocket, heading, turn, shift, scale):
@@ -102,7 +104,7 @@ def test_pocket_angle_invariant_under_rotation_translation_scaling(pocket, headi
     assert scaled == pytest.approx(angle, abs=1e-6)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(pockets(), st.floats(0.0, 2 * math.pi), st.floats(0.05, 5.0))
 def test_rest_test_agrees_with_tilt_test(pocket, heading, margin):
     """Gravity tilted by less than the pocket angle is held; by more, it is not."""
@@ -124,7 +126,7 @@ def deposited(seed):
     return GrainBed.deposit(length=0.04, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=seed)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.integers(0, 2), st.data())
 def test_a_grain_placed_in_a_random_valid_pocket_is_at_rest(seed, data):
     """An exposed grain nothing rests on is replaced by one of another size in a pocket of its supports."""
@@ -140,6 +142,7 @@ def test_a_grain_placed_in_a_random_valid_pocket_is_at_rest(seed, data):
     offsets[:, 1] -= bed.width * np.round(offsets[:, 1] / bed.width)
     centres = pos[i] + offsets
     d = diam[i] * data.draw(st.floats(0.7, 1.4))
+    assume(4.0 * d <= min(bed.length, bed.width))              # a grain the periodic box can hold
     centre = trilaterate(centres, 0.5 * (d + diam[trio]))
     assume(centre is not None and centre[2] > centres[:, 2].max() and inside_triangle(centre, centres))
     others = np.delete(np.arange(bed.n_grains), i)
