@@ -61,8 +61,12 @@ class BedloadFieldError(FieldError, TypeError):
     """
 
 
+def _field(intent, doc, units, at="node", optional=False):
+    return {"dtype": float, "intent": intent, "optional": optional, "units": units, "mapping": at, "doc": doc}
+
+
 def _out(doc, units, at="node"):
-    return {"dtype": float, "intent": "out", "optional": False, "units": units, "mapping": at, "doc": doc}
+    return _field("out", doc, units, at)
 
 
 def _seed(*words):
@@ -157,22 +161,13 @@ class BedloadDNS(Component):
     }"""
 
     _info = {
-        "topographic__elevation": {
-            "dtype": float, "intent": "in", "optional": False, "units": "m", "mapping": "node",
-            "doc": "Land surface topographic elevation",
-        },
-        "surface_water__depth": {
-            "dtype": float, "intent": "in", "optional": False, "units": "m", "mapping": "node",
-            "doc": "Depth of water on the surface",
-        },
-        "water_surface__gradient": {
-            "dtype": float, "intent": "in", "optional": True, "units": "-", "mapping": "link",
-            "doc": "Downstream gradient of the water surface.",
-        },
-        "channel_bottom_sediment_grain__d50_diameter": {
-            "dtype": float, "intent": "in", "optional": True, "units": "m", "mapping": "node",
-            "doc": "soil grain size average in stream segment",
-        },
+        # docs of fields Landlab's components already have, word for word
+        "topographic__elevation": _field("in", "Land surface topographic elevation", "m"),
+        "surface_water__depth": _field("in", "Depth of water on the surface", "m"),
+        "water_surface__gradient": _field("in", "Downstream gradient of the water surface.", "-", at="link",
+                                          optional=True),
+        "channel_bottom_sediment_grain__d50_diameter": _field("in", "soil grain size average in stream segment",
+                                                              "m", optional=True),
         "bedload_sediment__unit_volume_flux": _out(
             "Bedload volume flux per unit width along each link, positive from tail to head node "
             "(grid.calc_flux_div_at_node of it is the bed's volume loss rate)", "m**2/s", at="link"),
@@ -244,14 +239,15 @@ class BedloadDNS(Component):
         opts = {"turbulence": turbulence, "amplitude": self._amplitude, "dt": dt_patch, **physics_options}
         self._patch_options = tuple(sorted(opts.items()))
         self._sigma_f = self._fluctuation_std(turbulence)
-        if self._spec(self._d50, 0).small:
+        spec = self._spec(self._d50, 0)
+        if spec.small:
             warn(PatchSizeWarning, f"patches of {self._length:g} x {self._width:g} D50 are shorter than "
-                                   f"{SMALL_PATCH:g} of their largest grains (D50 * 2**(2 sigma_phi) = "
-                                   f"{2.0 ** (2.0 * self._sigma_phi):.3g} D50): node fluxes will be noisy and "
-                                   "grains meet their own periodic images (docs/component.md)")
+                                   f"{SMALL_PATCH:g} of their largest grains ({spec.largest_grain:.3g} D50): node "
+                                   "fluxes will be noisy and grains meet their own periodic images "
+                                   "(docs/component.md)")
         self._patches = {}              # core node -> its Patch
         self._last = {}                 # core node -> PatchSample of its last run
-        self._beds = {}                 # bed key -> {"threshold", "pockets"}
+        self._beds = {}                 # bed key -> {"critical_shields", "skip_below", "pockets"}
         self._curves = {}               # bed key -> ResponseCurve
         self._report = {}
         self.initialize_output_fields()
@@ -449,15 +445,19 @@ class BedloadDNS(Component):
         slope = np.hypot(gx, gy)
         tau = opt.rho * opt.g * h * slope
         with np.errstate(divide="ignore", invalid="ignore"):      # D50 is checked at core nodes only
-            shields = np.where(d50 > 0, tau / ((opt.rho_s - opt.rho) * opt.g * d50), np.nan)
+            shields = np.where(d50 > 0, tau / (opt.rho * opt.shields_scale(d50)), np.nan)
         min_depth = d50 if self._min_depth is None else np.full_like(d50, self._min_depth)
 
         keys = {int(n): self._bed_key(d50[n]) for n in core}
         beds = {k: self._bed_info(k) for k in sorted(set(keys.values()))}
-        dry = [int(n) for n in core if h[n] < min_depth[n]]
-        wet = [int(n) for n in core if not h[n] < min_depth[n]]
-        below = [n for n in wet if shields[n] < beds[keys[n]]["skip_below"] or shields[n] == 0.0]
-        active = [n for n in wet if not (shields[n] < beds[keys[n]]["skip_below"] or shields[n] == 0.0)]
+        dry, below, active = [], [], []
+        for n in keys:
+            if h[n] < min_depth[n]:
+                dry.append(n)
+            elif shields[n] == 0.0 or shields[n] < beds[keys[n]]["skip_below"]:
+                below.append(n)
+            else:
+                active.append(n)
 
         samples = {}
         new_patches = {}
@@ -529,7 +529,7 @@ class BedloadDNS(Component):
             out[f"bed_surface_grain__pocket_friction_angle_{name}"][:] = np.nan
         out["bed_surface__shear_stress"][:] = tau
         out["bed_surface__shields_number"][:] = shields
-        scale = np.sqrt((opt.rho_s / opt.rho - 1.0) * opt.g * d50**3)
+        scale = np.sqrt(opt.shields_scale(d50) * d50**2)
         for n in core:
             n = int(n)
             if n in samples:
@@ -561,7 +561,7 @@ class BedloadDNS(Component):
             grid.at_node[name][:] = values
         grid.at_link["bedload_sediment__unit_volume_flux"][:] = flux_link
         self._patches.update(new_patches)
-        self._last.update({n: s for n, s in samples.items() if n in new_patches or n in steady})
+        self._last.update(samples)
         if self._strategy == "response-curve":
             self._curves.update(curves)
         self._report = {
@@ -574,8 +574,10 @@ class BedloadDNS(Component):
 
 
 def _check_field(name, values, where, allow_zero=False, signed=False, at="node"):
-    # ``at``: "node" (checked at core nodes) or a phrase such as "active link"
-    """Raise a ValueError naming the field, element and value of the first bad entry."""
+    """Raise a ValueError naming the field, element and value of the first bad entry.
+
+    ``at`` is "node" (checked at core nodes) or a phrase such as "active link".
+    """
     v = values[where]
     bad = ~np.isfinite(v)
     if not signed:

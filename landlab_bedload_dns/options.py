@@ -185,6 +185,13 @@ class PhysicsOptions:
         b = self.bed_slope_angle
         return (self.g * math.sin(b), 0.0, -self.g * math.cos(b))
 
+    def shields_scale(self, d50):
+        """``R g D50`` (m**2/s**2), ``R = rho_s / rho - 1``: ``tau* = u*^2 / shields_scale``.
+
+        ``sqrt(shields_scale * D50**2)`` is the Einstein scale of a flux per unit width.
+        """
+        return (self.rho_s / self.rho - 1.0) * self.g * d50
+
     def as_dict(self):
         """Every option by name (for output files)."""
         return dataclasses.asdict(self)

@@ -29,6 +29,7 @@ from tqdm import tqdm
 from .bed import GrainBed
 from .diagnostics import PatchSizeWarning
 from .patch import SMALL_PATCH, Patch
+from .sizes import GrainSizeDistribution
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,9 +60,14 @@ class PatchSpec:
     patch_options: tuple = ()
 
     @property
+    def largest_grain(self):
+        """The largest diameter the deposition can draw, in D50 (its size distribution's truncation)."""
+        return GrainSizeDistribution.lognormal(1.0, self.sigma_phi).d_max
+
+    @property
     def small(self):
-        """Is the patch shorter or narrower than SMALL_PATCH of its largest possible grain (2**(2 sigma_phi) D50)?"""
-        return min(self.length, self.width) < SMALL_PATCH * 2.0 ** (2.0 * self.sigma_phi)
+        """Is the patch shorter or narrower than SMALL_PATCH of its largest possible grain?"""
+        return min(self.length, self.width) < SMALL_PATCH * self.largest_grain
 
     def build(self, shields):
         """Deposit the bed and make the patch at ``shields``."""

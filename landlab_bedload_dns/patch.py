@@ -97,17 +97,17 @@ class Patch:
             raise TypeError(f"bed must be a GrainBed, got {type(bed).__name__}")
         self.options = o = PhysicsOptions(**physics_options)
         shields = non_negative("shields", shields)
-        r = o.rho_s / o.rho - 1.0
+        scale = o.shields_scale(bed.d50)
         if shear_velocity is not None:
             u_star = non_negative("shear_velocity", shear_velocity)
             if shields > 0.0:
                 raise ValueError(f"give shields or shear_velocity, not both (got shields={shields!r}, "
                                  f"shear_velocity={shear_velocity!r})")
-            shields = u_star**2 / (r * o.g * bed.d50) if o.g > 0 else math.inf
+            shields = u_star**2 / scale if o.g > 0 else math.inf
         else:
             if shields > 0.0 and o.g == 0.0:
                 raise ValueError("shields needs g > 0 to give a shear velocity; give shear_velocity instead")
-            u_star = math.sqrt(shields * r * o.g * bed.d50)
+            u_star = math.sqrt(shields * scale)
         if u_star > 0.0 and o.uniform_flow != 0.0:
             raise ValueError(f"uniform_flow={o.uniform_flow!r} and a log-law flow (shields={shields:.4g}) exclude "
                              "each other")
@@ -166,14 +166,13 @@ class Patch:
                              f"shear_velocity={shear_velocity!r})")
         if self._par[P_FLOW_KIND] != FLOW_LOG_LAW:
             raise ValueError("set_flow needs a patch built with a log-law flow (shields > 0 or shear_velocity > 0)")
-        o = self.options
-        r = o.rho_s / o.rho - 1.0
+        scale = self.options.shields_scale(self.bed.d50)
         if shear_velocity is not None:
             u_star = positive("shear_velocity", shear_velocity)
-            shields = u_star**2 / (r * o.g * self.bed.d50)
+            shields = u_star**2 / scale
         else:
             shields = positive("shields", shields)
-            u_star = math.sqrt(shields * r * o.g * self.bed.d50)
+            u_star = math.sqrt(shields * scale)
         if u_star == self.shear_velocity:
             return
         self.shields = shields
@@ -508,7 +507,7 @@ class Patch:
             raise ValueError("critical_shields needs a log-law flow: build the Patch with shields > 0 or "
                              "shear_velocity > 0")
         o = self.options
-        scale = (o.rho_s / o.rho - 1.0) * o.g * self.bed.d50
+        scale = o.shields_scale(self.bed.d50)
         grains = np.nonzero(self.exposed_resting() & (self._gconst[:, kern.G_EXPOSED] > 0))[0]
         u = np.empty(grains.size)
         kern.static_thresholds(grains, self.bed.positions, self.bed.state, self.bed.supports, self._gconst,
@@ -678,8 +677,7 @@ class PatchResult:
     def einstein_number(self):
         """``q* = q / sqrt(R g D50**3)``."""
         o = self.options
-        r = o.rho_s / o.rho - 1.0
-        return self.flux / np.sqrt(r * o.g * self.bed.d50**3) if o.g > 0 else float("nan")
+        return self.flux / np.sqrt(o.shields_scale(self.bed.d50) * self.bed.d50**2) if o.g > 0 else float("nan")
 
     @property
     def einstein_stderr(self):
