@@ -9,6 +9,8 @@ error, the mean grain velocity, moving fraction, entrainment rate, and the wall 
     python benchmarks/validation.py shields --values 0.06 0.1 0.2 --duration 0.5 --spinup 0.3
     python benchmarks/validation.py amplitude --shields 0.05 --values 0 1 2
     python benchmarks/validation.py shields --values 0.1 --seed 1 2 3 --dt 5e-4   # an ensemble over beds
+    python benchmarks/validation.py shields --values 0.2 0.3 --turbulence synthetic --moving-contacts paths \
+        --out benchmarks/results/shields_paths.csv     # time-consistent meetings of moving grains
 """
 
 import argparse
@@ -26,7 +28,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "d50", "seed", "dt", "spinup", "duration", "datum_offset", "ks_over_d50", "shelter", "shelter_eta",
           "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
-          "stick_moving", "visible_grain_velocity", "settled"]
+          "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -34,7 +36,7 @@ def run_one(args, shields, amplitude, turbulence):
     bed = GrainBed.deposit(length=args.length * d50, width=args.width * d50, d50=d50, sigma_phi=args.sigma_phi,
                            layers=args.layers, seed=args.seed)
     opts = dict(datum_offset=args.datum_offset, ks_over_d50=args.ks, shelter=not args.no_shelter,
-                shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay)
+                shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -56,7 +58,8 @@ def run_one(args, shields, amplitude, turbulence):
             "pocket_median_d50": float(pockets["median"][near]), "pocket_p16_d50": float(pockets["p16"][near]),
             "pocket_p84_d50": float(pockets["p84"][near]), "wall_s": wall,
             "grain_substeps": res.diagnostics["grain_substeps"], "stick_moving": res.diagnostics["stick_moving"],
-            "visible_grain_velocity": res.visible_grain_velocity, "settled": res.diagnostics["settled"]}
+            "visible_grain_velocity": res.visible_grain_velocity, "settled": res.diagnostics["settled"],
+            "moving_contacts": args.moving_contacts, "waited_substeps": res.diagnostics["waited_substeps"]}
 
 
 def main(argv=None):
@@ -80,6 +83,8 @@ def main(argv=None):
     p.add_argument("--no-shelter", action="store_true")
     p.add_argument("--shelter-eta", type=float, default=0.5)
     p.add_argument("--shelter-decay", type=float, default=2.0)
+    p.add_argument("--moving-contacts", default="wait", choices=["wait", "paths"],
+                   help="how moving grains meet within a sub-step (PhysicsOptions.moving_contacts)")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")

@@ -84,6 +84,19 @@ def cell_remove(levels, z0, head, nxt, grain_class, positions, i):
 
 
 @njit(cache=True)
+def cell_move(levels, z0, head, nxt, grain_class, positions, i, x, y, z):
+    """Move grain ``i`` to ``(x, y, z)``, changing cells only if it leaves its own."""
+    lev = grain_class[i]
+    old = _cell_index(levels, lev, positions[i, 0], positions[i, 1], positions[i, 2], z0)
+    if _cell_index(levels, lev, x, y, z, z0) != old:
+        cell_remove(levels, z0, head, nxt, grain_class, positions, i)
+        positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
+        cell_insert(levels, z0, head, nxt, grain_class, positions, i)
+    else:
+        positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
+
+
+@njit(cache=True)
 def _axis_range(lo, hi, width, n):
     """First cell and count of cells covering [lo, hi] on a periodic axis."""
     i0 = int(math.floor(lo / width))

@@ -14,7 +14,10 @@ One step reads as a pipeline of stages, each a function of its own
    locate the first event on the way (impact, contact loss, floor) by false
    position on its signed distance (:func:`locate_event`), resolve it
    (:func:`resolve_impact`, :func:`choose_moving_motion`) and go on with the
-   rest of the sub-step.
+   rest of the sub-step.  How moving grains meet each other is the option
+   ``moving_contacts``: where they stand (``"wait"``), or on their paths
+   through the sub-step (``"paths"``: :func:`path_point`, grains put back to
+   an impact and queued, :func:`undo_overlaps` as a safety net).
 4. Wrap into the periodic box and keep the cell list current (:func:`move_to`).
 5. :func:`settle_slow_grains`; bookkeeping: flux, diagnostics, event log.
 
@@ -31,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .cells import cell_insert, cell_query, cell_query_box, cell_remove
+from .cells import cell_move, cell_query, cell_query_box
 from .contacts import (
     add_scaled,
     cross,
@@ -74,6 +77,7 @@ from .options import (
     P_MAX_SUBSTEPS,
     P_MODE,
     P_NU,
+    P_PATHS,
     P_REACH,
     P_REST_MODEL,
     P_RETEST_ALL,
@@ -103,14 +107,15 @@ N_GCONST = G_SHEL + 3 * SHELTER_TERMS
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES, C_WAITED, C_PRESSED) = range(16)
-N_COUNTS = 16
+ C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE) = range(19)
+N_COUNTS = 19
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
-               "waited_substeps", "pressed_pairs")
+               "waited_substeps", "pressed_pairs", "rewound_partners",
+               "carried_partners", "undone_substeps")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -137,6 +142,14 @@ _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible"
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
 _N_SERIES = 5          # per-step series columns before the size fractions
+
+# the path of each moving grain through the current sub-step (``traj``, ``traj_i``):
+# the state its present smooth stretch starts from, the time then left in the
+# sub-step, and the time left where the grain now stands (0 once it is done)
+T_LEFT, T_X, T_V, T_REM, T_STATIC = 0, 1, 4, 7, 8
+N_TRAJ = 9
+TI_STATE, TI_CA, TI_CB, TI_STAMP, TI_TOUCHED, TI_PREV = range(6)
+N_TRAJ_I = 6
 
 
 # ------------------------------------------------------------------ states
@@ -320,32 +333,294 @@ def roll2_normal_forces(i, x, v, c1, c2, r1, r2, gconst, par):
     return n1, n2
 
 
+# ------------------------------------------------------------------ paths through the sub-step
+@njit(cache=True)
+def on_path(j, state, traj_i, stamp):
+    """Whether grain ``j`` moves along a path recorded for this sub-step (never: ``stamp`` < 0)."""
+    s = state[j]
+    return has_path(j, traj_i, stamp) and (s == FREE or s == ROLL1 or s == ROLL2)
+
+
+@njit(cache=True)
+def has_path(j, traj_i, stamp):
+    """Whether grain ``j`` moved in this sub-step (it may have stopped since)."""
+    return stamp >= 0 and traj_i[j, TI_STAMP] == stamp
+
+
+@njit(cache=True)
+def path_stretch(j, t_rem, traj, traj_i):
+    """Row of ``traj`` holding the stretch of grain ``j``'s path that runs when ``t_rem`` of the sub-step is left."""
+    row = j
+    while traj[row, T_LEFT] < t_rem and traj_i[row, TI_PREV] >= 0:
+        row = traj_i[row, TI_PREV]
+    return row
+
+
+@njit(cache=True)
+def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, width):
+    """Position and velocity of grain ``j`` when ``t_rem`` of the sub-step is left, and the time left there.
+
+    Grains advance one after another, so a moving grain may stand at the end
+    of the sub-step, or at its start, while another asks where it is.  Its
+    path is a chain of stretches, each from an event (state, contacts,
+    velocity) to the next: the answer integrates the stretch that runs at the
+    time asked, or is the place where it stands still.  Grains that did not
+    move in this sub-step are where they stand.
+    """
+    if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
+        return (pos[j, 0], pos[j, 1], pos[j, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]), t_rem
+    row = path_stretch(j, t_rem, traj, traj_i)
+    t0 = traj[row, T_LEFT]
+    x0 = (traj[row, T_X], traj[row, T_X + 1], traj[row, T_X + 2])
+    v0 = (traj[row, T_V], traj[row, T_V + 1], traj[row, T_V + 2])
+    if traj[row, T_STATIC] > 0.0:
+        return x0, (0.0, 0.0, 0.0), min(t0, t_rem)
+    if t0 <= t_rem:
+        return x0, v0, t0
+    x, v = integrate(j, traj_i[row, TI_STATE], x0, v0, traj_i[row, TI_CA], traj_i[row, TI_CB], t0 - t_rem, pos,
+                     gconst, par, length, width)
+    return x, v, t_rem
+
+
+@njit(cache=True)
+def path_centre(j, p, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width):
+    """Centre of grain ``j`` when ``t_rem`` of the sub-step is left (:func:`path_point`), nearest image to ``p``."""
+    if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
+        x = (pos[j, 0], pos[j, 1], pos[j, 2])
+    else:
+        row = path_stretch(j, t_rem, traj, traj_i)
+        t0 = traj[row, T_LEFT]
+        x = (traj[row, T_X], traj[row, T_X + 1], traj[row, T_X + 2])
+        if traj[row, T_STATIC] == 0.0 and t0 > t_rem:
+            v0 = (traj[row, T_V], traj[row, T_V + 1], traj[row, T_V + 2])
+            x, _ = integrate(j, traj_i[row, TI_STATE], x, v0, traj_i[row, TI_CA], traj_i[row, TI_CB], t0 - t_rem,
+                             pos, gconst, par, length, width)
+    return (p[0] + min_image(x[0] - p[0], length), p[1] + min_image(x[1] - p[1], width), x[2])
+
+
+@njit(cache=True)
+def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp):
+    """Start a new stretch of grain ``j``'s path at its present state, ``t_left`` before the sub-step ends.
+
+    ``static``: it stands still from then on.  Rows ``n`` on of ``traj`` and
+    ``traj_i`` (``n`` grains) keep the earlier stretches of this sub-step
+    (``traj_i[-1, 0]`` of them); when they are full, the earlier stretch is
+    forgotten.
+    """
+    n = pos.shape[0]
+    if traj_i[j, TI_STAMP] == stamp:
+        used = traj_i[traj_i.shape[0] - 1, 0]
+        if n + used < traj.shape[0] - 1:
+            row = n + used
+            for c in range(N_TRAJ):
+                traj[row, c] = traj[j, c]
+            for c in range(N_TRAJ_I):
+                traj_i[row, c] = traj_i[j, c]
+            traj_i[j, TI_PREV] = row
+            traj_i[traj_i.shape[0] - 1, 0] = used + 1
+    else:
+        traj_i[j, TI_PREV] = -1
+        traj_i[j, TI_TOUCHED] = -1
+    traj[j, T_LEFT] = t_left
+    traj[j, T_REM] = 0.0 if static else t_left
+    traj[j, T_STATIC] = 1.0 if static else 0.0
+    for a in range(3):
+        traj[j, T_X + a] = pos[j, a]
+        traj[j, T_V + a] = vel[j, a]
+    traj_i[j, TI_STATE] = state[j]
+    traj_i[j, TI_CA] = contacts[j, 0]
+    traj_i[j, TI_CB] = contacts[j, 1]
+    traj_i[j, TI_STAMP] = stamp
+
+
+@njit(cache=True)
+def near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand):
+    """Candidates (in ``cand``) for the grains within ``2 tol`` of its radius of grain ``g``.
+
+    Returns its centre, its radius and the number of candidates.
+    """
+    x = (pos[g, 0], pos[g, 1], pos[g, 2])
+    rg = gconst[g, G_R]
+    reach = rg * (1.0 + 2.0 * tol)
+    return x, rg, cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+
+
+@njit(cache=True)
+def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
+                  levels, z0, head, nxt, gclass, cand, moving, slot, nmov, traj_i, stamp, counts):
+    """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
+
+    Moving grains meet each other on their paths (:func:`path_point`), but a
+    partner's path ahead of where it stands is a prediction without its own
+    events, so after moving grains met (``traj_i[:, TI_TOUCHED] == stamp``) an
+    overlap can be left.
+    The grain (or, if it is already back, the other, if that one moved) is put
+    back where and as it was at the start of the sub-step (``start``,
+    ``start_i``), until none overlaps: all back is the start, free of
+    overlaps.  Returns the number of grains put back.
+    """
+    n_undone = 0
+    tol = 10.0 * _OVERLAP_EPS
+    for _round in range(n_movers + 1):
+        changed = False
+        for q in range(n_movers):
+            g = movers[q]
+            if traj_i[g, TI_TOUCHED] != stamp:
+                continue
+            x, rg, nc = near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand)
+            for c in range(nc):
+                j = cand[c]
+                if j == g:
+                    continue
+                cj = image_near(j, x, pos, length, width)
+                if norm(sub(x, cj)) - rg - gconst[j, G_R] >= -tol * min(rg, gconst[j, G_R]):
+                    continue
+                if traj_i[g, TI_STATE] >= 0:
+                    k = g
+                elif traj_i[j, TI_STAMP] == stamp and traj_i[j, TI_STATE] >= 0:
+                    k = j
+                else:
+                    continue
+                move_to(k, (start[k, 0], start[k, 1], start[k, 2]), pos, length, width, levels, z0, head, nxt,
+                        gclass)
+                state[k] = start_i[k, 0]
+                contacts[k, 0] = start_i[k, 1]
+                contacts[k, 1] = start_i[k, 2]
+                for a in range(3):
+                    vel[k, a] = start[k, 3 + a]
+                for a in range(supports.shape[1]):
+                    supports[k, a] = -1
+                set_moving(k, True, moving, slot, nmov)
+                traj_i[k, TI_STATE] = -1        # back at its start
+                traj_i[k, TI_TOUCHED] = stamp
+                counts[C_UNDONE] += 1
+                n_undone += 1
+                changed = True
+                if k == g:
+                    break
+        if not changed:
+            break
+    return n_undone
+
+
+@njit(cache=True)
+def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo, counts):
+    """Put moving grain ``m`` back to ``xm``, where it was ``t_m`` before the sub-step ends, and queue it to go on.
+
+    Returns False, changing nothing, when the queue is full.
+    """
+    if qinfo[0] >= qinfo[1]:
+        return False
+    move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass)
+    traj[m, T_REM] = t_m
+    queue[qinfo[0]] = m
+    qinfo[0] += 1
+    counts[C_REWOUND] += 1
+    return True
+
+
+@njit(cache=True)
+def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gconst, par, length, width, levels, z0,
+                  head, nxt, cand, traj, traj_i, stamp):
+    """Whether grain ``m`` at ``xm`` overlaps no grain but ``other``, nor the floor.
+
+    Each grain stands where it is ``t_m`` before the sub-step ends.
+    """
+    r = gconst[m, G_R]
+    reach = r * (1.0 + _TOUCH_TOL) + margin
+    nc = cell_query(levels, z0, head, nxt, xm[0] % length, xm[1] % width, reach, xm[2] - reach, xm[2] + reach,
+                    cand)
+    k = 0
+    for q in range(nc):
+        if cand[q] != other:
+            cand[k] = cand[q]
+            k += 1
+    nc = k
+    code, _, _ = find_event(m, state[m], xm, vm, contacts[m, 0], contacts[m, 1], cand, nc, pos, gconst, par, length,
+                            width, traj, traj_i, stamp, t_m)
+    return code != _IMPACT and code != _FLOOR
+
+
+@njit(cache=True)
+def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
+                gclass, traj, traj_i, stamp, queue, qinfo, counts):
+    """Grain ``i`` stands where it is, from ``t_hold`` before the end of the sub-step to the end.
+
+    It holds still (a moving grain) or has stopped (at rest, or fixed on the
+    floor).  Moving grains (within ``margin``) that have already gone past and
+    now overlap it are put back to where they were at ``t_hold`` (a time at
+    which they did not touch it), to go on from there and meet it standing.
+    ``cand`` is overwritten.
+    """
+    if stamp < 0:
+        return
+    if has_path(i, traj_i, stamp):
+        start_path(i, t_hold, True, pos, vel, state, contacts, traj, traj_i, stamp)
+    traj_i[i, TI_TOUCHED] = stamp
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    r = gconst[i, G_R]
+    reach = r * (1.0 + _TOUCH_TOL) + margin
+    ncand = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+    for q in range(ncand):
+        j = cand[q]
+        if j == i or not on_path(j, state, traj_i, stamp) or traj[j, T_REM] >= t_hold or traj[j, T_STATIC] > 0.0:
+            continue
+        c = image_near(j, x, pos, length, width)
+        if (norm(sub(x, c)) - r - gconst[j, G_R]) / r >= -_OVERLAP_EPS:
+            continue
+        xj, vj, t_j = path_point(j, t_hold, pos, vel, traj, traj_i, stamp, gconst, par, length, width)
+        traj_i[j, TI_TOUCHED] = stamp
+        if put_back(j, xj, t_j, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo, counts):
+            start_path(j, t_j, False, pos, vel, state, contacts, traj, traj_i, stamp)
+            for a in range(3):
+                traj[j, T_V + a] = vj[a]
+                vel[j, a] = vj[a]
+
+
 # ------------------------------------------------------------------ events
 @njit(cache=True)
-def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width):
-    """First kind of event at trial state ``(x, v)``.
+def _deeper(j, gap, worst, code, partner):
+    """Keep the smallest relative gap; one below the overlap tolerance makes ``j`` the impact partner."""
+    if gap < worst:
+        worst = gap
+        if gap < -_OVERLAP_EPS:
+            code = _IMPACT
+            partner = j
+    return worst, code, partner
 
-    Returns ``(code, partner, min_gap)``: an impact with grain ``partner``
-    (the deepest overlap), the floor, or a contact loss (``partner`` 0 for
-    ``ca``, 1 for ``cb``, 2 for both); ``min_gap`` is the smallest relative gap
-    to grains that are not contacts.
+
+@njit(cache=True)
+def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
+    """First kind of event at trial state ``(x, v)``, when ``t_rem`` of the sub-step is left.
+
+    Moving grains are met where their own path puts them at that time
+    (:func:`path_centre`), not where they now stand.  Returns ``(code,
+    partner, min_gap)``: an impact with grain ``partner`` (the deepest
+    overlap), the floor, or a contact loss (``partner`` 0 for ``ca``, 1 for
+    ``cb``, 2 for both); ``min_gap`` is the smallest relative gap to grains
+    that are not contacts.
     """
     r = gconst[i, G_R]
     code = 0
     partner = -1
     worst = 1e300
+    n_path = 0
     for q in range(ncand):
         j = cand[q]
         if j == i or j == ca or j == cb:
             continue
+        if stamp >= 0 and traj_i[j, TI_STAMP] == stamp:
+            n_path += 1         # met on its path, below
+            continue
         c = image_near(j, x, pos, length, width)
-        d = sub(x, c)
-        gap = (norm(d) - r - gconst[j, G_R]) / r
-        if gap < worst:
-            worst = gap
-            if gap < -_OVERLAP_EPS:
-                code = _IMPACT
-                partner = j
+        worst, code, partner = _deeper(j, (norm(sub(x, c)) - r - gconst[j, G_R]) / r, worst, code, partner)
+    if n_path > 0:
+        for q in range(ncand):
+            j = cand[q]
+            if j == i or j == ca or j == cb or traj_i[j, TI_STAMP] != stamp:
+                continue
+            c = path_centre(j, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
+            worst, code, partner = _deeper(j, (norm(sub(x, c)) - r - gconst[j, G_R]) / r, worst, code, partner)
     if code == 0 and x[2] - r < -_OVERLAP_EPS * r:
         return _FLOOR, -1, worst
     if code != 0:
@@ -368,7 +643,7 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
 
 
 @njit(cache=True)
-def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width):
+def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
     """Signed distance to event ``code`` (with ``partner``): >= 0 before it, < 0 past it.
 
     Impact and floor: the relative gap plus the overlap tolerance; contact
@@ -376,7 +651,10 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
     """
     r = gconst[i, G_R]
     if code == _IMPACT:
-        c = image_near(partner, x, pos, length, width)
+        if stamp >= 0:
+            c = path_centre(partner, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
+        else:
+            c = image_near(partner, x, pos, length, width)
         return (norm(sub(x, c)) - r - gconst[partner, G_R]) / r + _OVERLAP_EPS
     if code == _FLOOR:
         return (x[2] - r) / r + _OVERLAP_EPS
@@ -395,7 +673,7 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
 
 @njit(cache=True)
 def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
-                 width):
+                 width, traj, traj_i, stamp):
     """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
 
     The event at the full step is bracketed in ``[0, 1]`` and narrowed by
@@ -410,8 +688,9 @@ def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, nca
     hi = 1.0
     xl, vl = x0, v0
     gap_lo = 1.0
-    f_lo = event_value(i, st, x0, v0, ca, cb, code, partner, pos, gconst, par, length, width)
-    f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width)
+    f_lo = event_value(i, st, x0, v0, ca, cb, code, partner, pos, gconst, par, length, width,
+                       traj, traj_i, stamp, t_left)
+    f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, 0.0)
     g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
     weight = (par[P_RHO_S] - par[P_RHO]) * gconst[i, G_VOL] * g_mag + 1e-300
     side = 0
@@ -429,12 +708,15 @@ def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, nca
         else:
             s = 0.5 * (lo + hi)
         xm, vm = integrate(i, st, x0, v0, ca, cb, s * t_left, pos, gconst, par, length, width)
-        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        t_m = (1.0 - s) * t_left
+        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                   traj, traj_i, stamp, t_m)
         if c_m == 0:
             lo = s
             xl, vl = xm, vm
             gap_lo = g_m
-            f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width)
+            f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
+                               traj, traj_i, stamp, t_m)
             if side == -1:
                 f_hi *= 0.5
             side = -1
@@ -442,13 +724,15 @@ def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, nca
             hi = s
             if c_m != code or p_m != partner:
                 code, partner = c_m, p_m
-                f_lo = event_value(i, st, xl, vl, ca, cb, code, partner, pos, gconst, par, length, width)
+                f_lo = event_value(i, st, xl, vl, ca, cb, code, partner, pos, gconst, par, length, width, traj,
+                                   traj_i, stamp, (1.0 - lo) * t_left)
                 side = 0
             elif side == 1:
                 f_lo *= 0.5
             else:
                 side = 1
-            f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width)
+            f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
+                               traj, traj_i, stamp, t_m)
     return lo, hi, xl, vl, gap_lo, code, partner
 
 
@@ -475,13 +759,7 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
 @njit(cache=True)
 def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
     """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
-    nx = x[0] % length
-    ny = x[1] % width
-    cell_remove(levels, z0, head, nxt, gclass, pos, i)
-    pos[i, 0] = nx
-    pos[i, 1] = ny
-    pos[i, 2] = x[2]
-    cell_insert(levels, z0, head, nxt, gclass, pos, i)
+    cell_move(levels, z0, head, nxt, gclass, pos, i, x[0] % length, x[1] % width, x[2])
 
 
 @njit(cache=True)
@@ -851,14 +1129,25 @@ def stokes_number(vn, diameter, par):
 
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit(cache=True)
-def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
-                  head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum):
-    """Move grain ``i`` through one sub-step of length ``h``, resolving events on the way."""
-    t_left = h
+def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
+                  head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
+                  margin, traj, traj_i, stamp, queue, qinfo):
+    """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
+
+    Events on the way are resolved in time order: other moving grains are met
+    on their own paths through the sub-step (:func:`path_point`), ``margin``
+    (m) being the farthest one can be from where it now stands.  The grain's
+    own path is recorded in ``traj`` as it goes.
+    """
+    t_left = t_left0
     stalls = 0
+    ncand = 0
     for _ in range(_MAX_EVENTS):
         st = state[i]
-        if t_left <= 0.0 or (st != FREE and st != ROLL1 and st != ROLL2):
+        if st != FREE and st != ROLL1 and st != ROLL2:
+            break
+        if t_left <= 0.0:
+            traj[i, T_REM] = 0.0
             return OK
         ca = contacts[i, 0]
         cb = contacts[i, 1]
@@ -877,6 +1166,8 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
                                        par, length, width, h)
             log_event(events, nev, counts, t, i, st, new, x, -1)
             continue
+        if stamp >= 0:
+            start_path(i, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         x0 = (pos[i, 0], pos[i, 1], pos[i, 2])
         v0 = (vel[i, 0], vel[i, 1], vel[i, 2])
         x1, v1 = integrate(i, st, x0, v0, ca, cb, t_left, pos, gconst, par, length, width)
@@ -886,13 +1177,15 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             fdiag[F_LOST_X], fdiag[F_LOST_Y], fdiag[F_LOST_Z] = x0
             return LOST
         r = gconst[i, G_R]
-        reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r
+        reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r + margin
         ncand = cell_query(levels, z0, head, nxt, x0[0], x0[1], reach, x0[2] - reach, x0[2] + reach, cand)
-        code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                        traj, traj_i, stamp, 0.0)
         if code == 0:
             move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass)
             for a in range(3):
                 vel[i, a] = v1[a]
+            traj[i, T_REM] = 0.0
             fdiag[F_MAX_OVERLAP] = max(fdiag[F_MAX_OVERLAP], -gap * r)
             return OK
         # locate the event: the largest fraction of t_left that is still event-free
@@ -903,12 +1196,14 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
         xm, vm = integrate(i, st, x0, v0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
-        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width)
+        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                   traj, traj_i, stamp, (1.0 - s_min) * t_left)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
             lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left,
-                                                              cand, ncand, pos, gconst, par, length, width)
+                                                              cand, ncand, pos, gconst, par, length, width, traj,
+                                                              traj_i, stamp)
         if lo == 0.0:
             counts[C_STALLED] += 1
             stalls += 1
@@ -931,7 +1226,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             set_moving(i, False, moving, slot, nmov)
             counts[C_FLOOR] += 1
             log_event(events, nev, counts, t_event, i, st, FIXED, x, -1)
-            return OK
+            break
         partner_moving = code == _IMPACT and (state[partner] == FREE or state[partner] == ROLL1
                                               or state[partner] == ROLL2)
         if partner_moving and stalls > 1:
@@ -939,7 +1234,7 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             # contact force between moving grains, so the grain waits out the rest of
             # the sub-step rather than exchanging impulses without end
             counts[C_WAITED] += 1
-            return OK
+            break
         if code == _IMPACT and stalls > 0 and not partner_moving:
             # no room to move with this velocity: the grain stops among the grains it
             # touches and starts again from rest, if the REST test lets it; a second
@@ -966,33 +1261,41 @@ def advance_grain(i, h, t, pos, vel, state, contacts, supports, gconst, par, len
             log_event(events, nev, counts, t_event, i, st, new, x, -1)
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
-                                nev, ids, centres, rsum):
+                                nev, ids, centres, rsum, levels, z0, head, nxt, gclass, margin, traj, traj_i, stamp,
+                                queue, qinfo):
             counts[C_WAITED] += 1
-            return OK       # the partner moves away: wait for it, the rest of this sub-step
+            break           # the partner moves away: wait for it, the rest of this sub-step
         if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)
-            return OK
-    counts[C_STALLED] += 1
+            break
+    else:
+        counts[C_STALLED] += 1
+    # it stops (rest, floor), waits or is stuck where it is for the rest of the sub-step
+    stand_still(i, t_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head,
+                nxt, gclass, traj, traj_i, stamp, queue, qinfo, counts)
     return OK
 
 
 @njit(cache=True)
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
-                   length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum):
-    """Resolve the impact of moving grain ``i`` on grain ``m`` (PHYSICS.md §4, Collisions).
+                   length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
+                   head, nxt, gclass, margin, traj, traj_i, stamp, queue, qinfo):
+    """Resolve the impact of moving grain ``i`` on grain ``m``, ``t_left`` before the sub-step ends (PHYSICS.md §4).
 
-    Returns False, changing nothing, when ``m`` is a moving grain the pair
-    separates from: grains are advanced one after another, so ``m`` may
-    already stand at the end of the sub-step while ``i`` is still at its start,
-    and the overlap ahead of ``i`` is one of time, not of motion.
+    A moving ``m`` is met where its path puts it at that time; if it has
+    already gone past, it is put back there with its new velocity and queued
+    (``queue``, ``qinfo``: length, capacity) to go on from there; if it has yet
+    to get there, it is taken there when nothing is in the way (``cand`` is
+    overwritten).  Returns
+    False, changing nothing, when the pair separates (an overlap within the
+    tolerance of the event search).
     """
-    cm = image_near(m, x, pos, length, width)
-    n = unit(sub(x, cm))
     moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
     if moving_partner:
-        vm = (vel[m, 0], vel[m, 1], vel[m, 2])
+        xm, vm, t_m = path_point(m, t_left, pos, vel, traj, traj_i, stamp, gconst, par, length, width)
+        cm = (x[0] + min_image(xm[0] - x[0], length), x[1] + min_image(xm[1] - x[1], width), xm[2])
+        n = unit(sub(x, cm))
         vn = -dot(sub(v, vm), n)
-        xm = (pos[m, 0], pos[m, 1], pos[m, 2])
         # each grain answers the impulse with the inertia and along the motions its
         # state allows (a rolling grain's supports take the rest): no energy is made
         mi = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
@@ -1019,6 +1322,23 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         vi_new = add_scaled(v, j_imp / mi, pn_i)
         vm_new = add_scaled(vm, -j_imp / mm, pn_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
+        m_left = traj[m, T_REM]
+        traj_i[i, TI_TOUCHED] = stamp
+        traj_i[m, TI_TOUCHED] = stamp
+        m_holds = on_path(m, state, traj_i, stamp) and traj[m, T_STATIC] > 0.0
+        m_hold_from = traj[m, T_LEFT]
+        if on_path(m, state, traj_i, stamp) and not m_holds:
+            if m_left < t_m:
+                # m went on past the impact: back to where it was then, to go on from there
+                if put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo,
+                            counts):
+                    m_left = t_m
+            elif m_left > t_m and path_is_clear(m, xm, vm, t_m, i, margin, pos, vel, state, contacts, gconst, par,
+                                                length, width, levels, z0, head, nxt, cand, traj, traj_i, stamp):
+                # m has yet to get there: take it along its path to the impact, to go on from there
+                move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass)
+                m_left = t_m
+                counts[C_CARRIED] += 1
         for a in range(3):
             vel[i, a] = vi_new[a]
             vel[m, a] = vm_new[a]
@@ -1041,7 +1361,14 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                     log_event(events, nev, counts, t, g, sg, new, xg, i if g == m else m)
                 if new == REST:
                     set_moving(g, False, moving, slot, nmov)
+                    if g == m:
+                        stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
+                                    levels, z0, head, nxt, gclass, traj, traj_i, stamp, queue, qinfo, counts)
+        if on_path(m, state, traj_i, stamp):
+            # a partner that holds still goes on holding, with its new velocity for the next sub-step
+            start_path(m, m_hold_from if m_holds else m_left, m_holds, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
+    n = unit(sub(x, path_centre(m, x, t_left, pos, traj, traj_i, stamp, gconst, par, length, width)))
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
@@ -1398,10 +1725,7 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     r_tol = _TOUCH_TOL
     for q in range(nmov[0]):
         i = moving[q]
-        x = (pos[i, 0], pos[i, 1], pos[i, 2])
-        ri = gconst[i, G_R]
-        reach = ri * (1.0 + 2.0 * r_tol)
-        nc = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+        x, ri, nc = near_grains(i, r_tol, pos, gconst, levels, z0, head, nxt, cand)
         for c in range(nc):
             j = cand[c]
             if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0]:
@@ -1508,6 +1832,18 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     ids = np.empty(MAX_SUPPORTS, dtype=np.int64)
     centres = np.empty((MAX_SUPPORTS, 3))
     rsum = np.empty(MAX_SUPPORTS)
+    # the paths of this sub-step: a row per grain (its present stretch), then the
+    # earlier stretches, then the count of those
+    paths = par[P_PATHS] > 0.0
+    n_earlier = 4 * n if paths else 0
+    traj = np.zeros((n + n_earlier + 1, N_TRAJ))
+    traj_i = np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64)
+    start = np.empty((n, 6))
+    start_i = np.empty((n, 3), dtype=np.int64)
+    queue = np.empty(4 * n, dtype=np.int64)
+    qinfo = np.zeros(2, dtype=np.int64)
+    stamp = 0 if paths else -1
+    margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
@@ -1542,23 +1878,50 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
                                   cand, moving, nmov, pair_i, pair_j, pair_n, pair_k, pair_lam, counts)
             nm = nmov[0]
-            # grains ahead first: a grain that follows another meets it where it
-            # already is at the end of the sub-step
+            if paths:
+                stamp += 1
+                traj_i[traj_i.shape[0] - 1, 0] = 0
+            qinfo[0] = 0
+            qinfo[1] = min(queue.shape[0], 4 * nm + 16)
+            # grains ahead first: a grain that follows another mostly meets it
+            # after it has gone its way
             for q in range(nm):
-                keys[q] = -pos[moving[q], 0]
+                g = moving[q]
+                keys[q] = -pos[g, 0]
+                traj[g, T_REM] = h
+                if paths:
+                    start_path(g, h, False, pos, vel, state, contacts, traj, traj_i, stamp)
+                    for a in range(3):
+                        start[g, a] = pos[g, a]
+                        start[g, 3 + a] = vel[g, a]
+                    start_i[g, 0] = state[g]
+                    start_i[g, 1] = contacts[g, 0]
+                    start_i[g, 2] = contacts[g, 1]
             order = np.argsort(keys[:nm])
             for q in range(nm):
                 work[q] = moving[order[q]]
-            for q in range(nm):
-                i = work[q]
-                if slot[i] < 0:
+            t_sub = t + sub_i * h
+            n_queued = 0
+            q = 0
+            while q < nm or n_queued < qinfo[0]:
+                if q < nm:
+                    i = work[q]
+                    q += 1
+                else:
+                    i = queue[n_queued]     # grains put back to an impact go on from there
+                    n_queued += 1
+                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0:
                     continue
                 counts[C_GRAIN_SUBSTEPS] += 1
-                code = advance_grain(i, h, t + sub_i * h, pos, vel, state, contacts, supports, gconst, par,
+                code = advance_grain(i, h, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
-                                     counts, fdiag, events, nev, ids, centres, rsum)
+                                     counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
+                                     queue, qinfo)
                 if code != OK:
                     return code, step, i
+            if paths:
+                undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
+                              levels, z0, head, nxt, gclass, cand, moving, slot, nmov, traj_i, stamp, counts)
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)

@@ -27,6 +27,7 @@ from .forces import DRAG_LAWS
 RESTITUTION_MODELS = {"stokes": 0, "constant": 1}
 DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
+MOVING_CONTACTS = {"wait": 0, "paths": 1}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
@@ -39,7 +40,8 @@ P_FLUID_ACC = 33
 P_RETEST_ALL = 34
 # grid index of the first value the Patch keeps of its turbulence record (it drops what is behind)
 P_FL_ORIGIN = 35
-N_PARAMS = 36
+P_PATHS = 36
+N_PARAMS = 37
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +104,16 @@ class PhysicsOptions:
         ``c``: a grain moves at most ``c D_min`` per sub-step.
     max_substeps : int
         A step that would need more sub-steps is refused with an error.
+    moving_contacts : {"wait", "paths"}
+        How moving grains meet each other within a sub-step, in which they are
+        advanced one after another.  ``"wait"``: each meets the others where
+        they stand (some at the sub-step's end, some at its start), and a grain
+        that overlaps one it separates from waits for the rest of the
+        sub-step.  ``"paths"``: each meets the others where their own paths put
+        them at the same time; a partner already past the impact is put back
+        to it, one yet to get there is taken there; a safety net puts a grain
+        still overlapping another back to its sub-step start.  Slower, and
+        experimental (docs/integrator.md).
     """
 
     rho_s: float = 2650.0
@@ -134,6 +146,7 @@ class PhysicsOptions:
     critical_stokes: float = 105.0
     substep_fraction: float = 0.05
     max_substeps: int = 10000
+    moving_contacts: str = "wait"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
@@ -178,6 +191,7 @@ class PhysicsOptions:
             raise ValueError(f"substep_fraction must be at most 0.5, got {c!r}")
         if int(self.max_substeps) != self.max_substeps or self.max_substeps < 1:
             raise ValueError(f"max_substeps must be a positive whole number, got {self.max_substeps!r}")
+        one_of("moving_contacts", self.moving_contacts, MOVING_CONTACTS)
 
     @property
     def gravity(self):
@@ -220,4 +234,5 @@ class PhysicsOptions:
         a[P_INV_UC] = 1.0 / self.advection_velocity
         a[P_FL_DT] = 1.0
         a[P_FLUID_ACC] = 1.0 if self.fluid_acceleration else 0.0
+        a[P_PATHS] = MOVING_CONTACTS[self.moving_contacts]
         return a

@@ -148,12 +148,13 @@ def test_rebound_restitution_above_critical_stokes(speed):
     assert res.bed.velocities[1, 2] == pytest.approx(e * speed, rel=1e-9)
 
 
-def test_head_on_collision_conserves_momentum():
+@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
+def test_head_on_collision_conserves_momentum(moving_contacts):
     d1, d2 = 0.005, 0.008
     bed = GrainBed.from_arrays([[0.03, 0.05, 0.05], [0.05, 0.05, 0.05]], [d1, d2], [False, False], 0.1, 0.1)
     bed.velocities[0] = [0.3, 0.0, 0.0]
     bed.velocities[1] = [-0.2, 0.0, 0.0]
-    patch = Patch(bed, drag=False, g=0.0, dt=1e-4)
+    patch = Patch(bed, drag=False, g=0.0, dt=1e-4, moving_contacts=moving_contacts)
     # inertia of a free grain: (rho_s + C_m rho) V
     mass = (RHO_S + 0.5 * RHO) * np.pi / 6 * np.array([d1, d2]) ** 3
     p0 = mass @ bed.velocities
@@ -222,7 +223,8 @@ def kinetic_potential_energy(res, patch_bed):
     return np.array(out)
 
 
-def test_energy_never_increases_without_flow():
+@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
+def test_energy_never_increases_without_flow(moving_contacts):
     """Still water: drag, inelastic impacts and spin-up only take energy out.
 
     Kinetic energy uses each state's inertia (m + m_a free; plus the rolling
@@ -230,7 +232,7 @@ def test_energy_never_increases_without_flow():
     spin is not tracked, so that energy leaves the books: a decrease too.
     """
     bed, n_bed = cloud_over_bed(40, seed=1)
-    patch = Patch(bed, dt=5e-4)
+    patch = Patch(bed, dt=5e-4, moving_contacts=moving_contacts)
     res = patch.run(duration=0.3, record_every=1)
     e = kinetic_potential_energy(res, patch.bed)
     scale = np.ptp(e)
@@ -240,9 +242,35 @@ def test_energy_never_increases_without_flow():
     assert rises.max() <= 1e-6 * scale
 
 
-def settle_cloud(n_cloud, duration, **kw):
+def test_overtaking_grain_meets_the_one_ahead_where_it_is_then():
+    """Two free grains in line, the rear one faster: with ``moving_contacts="paths"`` the impact happens at
+    the time and place of the analytic solution, though the grain ahead is advanced first in each sub-step.
+
+    No gravity and no drag: straight lines until ``t* = gap / (w - u)``, then the velocities of an impact of
+    equal masses with the restitution of the relative speed's Stokes number.
+    """
+    d, u, w, gap = 0.005, 0.1, 0.5, 3e-4
+    x_rear = 0.03
+    x_front = x_rear + d + gap
+    bed = GrainBed.from_arrays([[x_rear, 0.05, 0.05], [x_front, 0.05, 0.05]], [d, d], [False, False], 0.1, 0.1)
+    bed.velocities[0] = [w, 0.0, 0.0]
+    bed.velocities[1] = [u, 0.0, 0.0]
+    duration = 5e-3
+    res = Patch(bed, drag=False, g=0.0, dt=1e-4, moving_contacts="paths").run(duration=duration)
+    t_hit = gap / (w - u)
+    e = 0.8 * (1 - 105 / stokes(w - u))
+    v_rear, v_front = 0.5 * (u + w) - 0.5 * e * (w - u), 0.5 * (u + w) + 0.5 * e * (w - u)
+    expect_rear = x_rear + w * t_hit + v_rear * (duration - t_hit)
+    expect_front = x_front + u * t_hit + v_front * (duration - t_hit)
+    assert res.diagnostics["rebound_moving"] == 1
+    np.testing.assert_allclose(res.bed.velocities[:, 0], [v_rear, v_front], rtol=1e-12)
+    # the impact is located to 1e-9 of the radius in the gap: positions to 1e-7 D
+    np.testing.assert_allclose(res.bed.positions[:, 0], [expect_rear, expect_front], rtol=0, atol=1e-7 * d)
+
+
+def settle_cloud(n_cloud, duration, moving_contacts="wait", **kw):
     bed, n_bed = cloud_over_bed(n_cloud, seed=2, **kw)
-    res = Patch(bed, dt=1e-3).run(duration=duration)
+    res = Patch(bed, dt=1e-3, moving_contacts=moving_contacts).run(duration=duration)
     out = res.bed
     assert out.n_grains == bed.n_grains
     assert np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))
@@ -258,13 +286,15 @@ def settle_cloud(n_cloud, duration, **kw):
     return res
 
 
-def test_cloud_settles_without_overlap_or_loss():
-    settle_cloud(200, 0.4)
+@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
+def test_cloud_settles_without_overlap_or_loss(moving_contacts):
+    settle_cloud(200, 0.4, moving_contacts)
 
 
 @pytest.mark.slow
-def test_dense_cloud_of_2000_settles_without_overlap_or_loss():
-    settle_cloud(2000, 1.0, length=0.2, width=0.1, spacing=1.1)
+@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
+def test_dense_cloud_of_2000_settles_without_overlap_or_loss(moving_contacts):
+    settle_cloud(2000, 1.0, moving_contacts, length=0.2, width=0.1, spacing=1.1)
 
 
 def test_a_moving_grain_pushes_the_one_ahead():

@@ -43,6 +43,7 @@ def test_flux_of_a_grain_carried_by_a_uniform_stream():
     (dict(drag_law="stokes"), "drag_law"), (dict(restitution_dry=1.5), "restitution_dry"),
     (dict(rho_s=900.0), "rho_s"), (dict(substep_fraction=0.0), "substep_fraction"),
     (dict(shields=-0.1), "shields"), (dict(shields=float("nan")), "shields"),
+    (dict(moving_contacts="soft"), "moving_contacts"),
 ])
 def test_bad_options_name_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
