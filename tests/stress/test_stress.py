@@ -20,6 +20,8 @@ import pytest
 
 from landlab_bedload_dns import GrainBed, Patch
 
+from ..conftest import periodic_gaps
+
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
@@ -33,6 +35,7 @@ class Scene:
     slope_deg: float = 0.0
     amplitude: float = 1.0
     turbulence: str = "synthetic"
+    moving_contacts: str = "wait"
     slow: bool = False
 
 
@@ -44,6 +47,8 @@ SCENES = [
     Scene("step 10x the default (10 ms)", dt_factor=10.0),
     Scene("bed slope 20 deg, tau* = 0.05", shields=0.05, slope_deg=20.0),
     Scene("turbulence amplitude A = 2", amplitude=2.0),
+    Scene("tau* = 0.3, moving grains met on their paths", shields=0.3, moving_contacts="paths"),
+    Scene("tau* = 1.0, moving grains met on their paths", shields=1.0, duration=0.03, moving_contacts="paths"),
     Scene("tau* = 1.0, sigma_phi = 1.0, larger bed", shields=1.0, sigma_phi=1.0, size=(32, 16), duration=0.1,
           slow=True),
     Scene("step 10x the default at tau* = 0.5", shields=0.5, dt_factor=10.0, duration=0.3, slow=True),
@@ -61,7 +66,8 @@ def run_scene(scene, seed=1):
     bed = GrainBed.deposit(length=scene.size[0] * d50, width=scene.size[1] * d50, d50=d50,
                            sigma_phi=scene.sigma_phi, layers=scene.layers, seed=seed)
     patch = Patch(bed, shields=scene.shields, turbulence=scene.turbulence, amplitude=scene.amplitude,
-                  dt=1e-3 * scene.dt_factor, seed=seed, bed_slope_angle=math.radians(scene.slope_deg))
+                  dt=1e-3 * scene.dt_factor, seed=seed, bed_slope_angle=math.radians(scene.slope_deg),
+                  moving_contacts=scene.moving_contacts)
     fixed_top = bed.positions[bed.fixed, 2].max()
     t0 = time.perf_counter()
     try:
@@ -82,6 +88,10 @@ def run_scene(scene, seed=1):
     mobile = ~b.fixed
     assert (b.positions[mobile, 2] > fixed_top - 0.5 * b.diameters.max()).all(), "a grain went below the fixed layer"
     overlap = res.diagnostics["max_overlap"] / b.diameters.min()
+    assert overlap <= 1e-6
+    # and every pair at the end, independently of the integrator's own bookkeeping
+    i, j, gap = periodic_gaps(b.positions, b.radii, b.length, b.width, b.diameters.max())
+    overlap = max(overlap, -gap.min() / b.diameters.min())
     assert overlap <= 1e-6
     steps = res.flux_series.size
     return {"scene": scene.name, "grains": bed.n_grains, "steps": steps,
