@@ -70,6 +70,8 @@ def run_yade(bed, shields, spinup, window, folder):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one stage, short windows")
+    parser.add_argument("--moving-contacts", default="wait", choices=["wait", "paths"],
+                        help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
     args = parser.parse_args(argv)
     if shutil.which("yade") is None:
         print("YADE is not installed (Debian package 'yade'): nothing to compare.")
@@ -88,8 +90,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for ts in stages:
             qy, sey, wy, info = run_yade(bed, ts, spinup, window, pathlib.Path(tmp))
-            qo, seo, wo = run_ours(bed, ts, spinup, window, **SAME_FORCE)
-            qd, sed, _ = run_ours(bed, ts, spinup, window)
+            qo, seo, wo = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts, **SAME_FORCE)
+            qd, sed, _ = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts)
             sim = spinup + window
             row = {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
                    "q_star_same_force_se": seo, "q_star_default": qd, "q_star_default_se": sed,
@@ -99,7 +101,7 @@ def main(argv=None):
             print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
                   f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} |", flush=True)
     if not args.quick:
-        write_rows("yade_compare", rows)
+        write_rows("yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths", rows)
 
 
 if __name__ == "__main__":
