@@ -357,18 +357,8 @@ def path_stretch(j, t_rem, traj, traj_i):
 
 
 @njit(cache=True)
-def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, width):
-    """Position and velocity of grain ``j`` when ``t_rem`` of the sub-step is left, and the time left there.
-
-    Grains advance one after another, so a moving grain may stand at the end
-    of the sub-step, or at its start, while another asks where it is.  Its
-    path is a chain of stretches, each from an event (state, contacts,
-    velocity) to the next: the answer integrates the stretch that runs at the
-    time asked, or is the place where it stands still.  Grains that did not
-    move in this sub-step are where they stand.
-    """
-    if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
-        return (pos[j, 0], pos[j, 1], pos[j, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]), t_rem
+def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
+    """Position, velocity and time left of grain ``j`` on its recorded path when ``t_rem`` is left."""
     row = path_stretch(j, t_rem, traj, traj_i)
     t0 = traj[row, T_LEFT]
     x0 = (traj[row, T_X], traj[row, T_X + 1], traj[row, T_X + 2])
@@ -383,18 +373,28 @@ def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, wid
 
 
 @njit(cache=True)
+def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, width):
+    """Position and velocity of grain ``j`` when ``t_rem`` of the sub-step is left, and the time left there.
+
+    Grains advance one after another, so a moving grain may stand at the end
+    of the sub-step, or at its start, while another asks where it is.  Its
+    path is a chain of stretches, each from an event (state, contacts,
+    velocity) to the next: the answer integrates the stretch that runs at the
+    time asked, or is the place where it stands still.  Grains that did not
+    move in this sub-step are where they stand.
+    """
+    if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
+        return (pos[j, 0], pos[j, 1], pos[j, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]), t_rem
+    return _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width)
+
+
+@njit(cache=True)
 def path_centre(j, p, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width):
     """Centre of grain ``j`` when ``t_rem`` of the sub-step is left (:func:`path_point`), nearest image to ``p``."""
     if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
         x = (pos[j, 0], pos[j, 1], pos[j, 2])
     else:
-        row = path_stretch(j, t_rem, traj, traj_i)
-        t0 = traj[row, T_LEFT]
-        x = (traj[row, T_X], traj[row, T_X + 1], traj[row, T_X + 2])
-        if traj[row, T_STATIC] == 0.0 and t0 > t_rem:
-            v0 = (traj[row, T_V], traj[row, T_V + 1], traj[row, T_V + 2])
-            x, _ = integrate(j, traj_i[row, TI_STATE], x, v0, traj_i[row, TI_CA], traj_i[row, TI_CB], t0 - t_rem,
-                             pos, gconst, par, length, width)
+        x, _, _ = _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width)
     return (p[0] + min_image(x[0] - p[0], length), p[1] + min_image(x[1] - p[1], width), x[2])
 
 
@@ -609,7 +609,7 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
         j = cand[q]
         if j == i or j == ca or j == cb:
             continue
-        if stamp >= 0 and traj_i[j, TI_STAMP] == stamp:
+        if has_path(j, traj_i, stamp):
             n_path += 1         # met on its path, below
             continue
         c = image_near(j, x, pos, length, width)
