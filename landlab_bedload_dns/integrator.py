@@ -53,6 +53,7 @@ from .contacts import (
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
+from .unmanaged import borrowed, hold
 from .options import (
     P_AMP,
     P_CD,
@@ -235,10 +236,9 @@ def groove_cos_half_gamma(x, c1, c2):
 
 # ------------------------------------------------------------------ integrators
 @njit(cache=True)
-def integrate_free(i, x, v, h, gconst, par):
-    """Midpoint step of ``(m + m_a) dv/dt = F``."""
+def integrate_free(i, x, v, f0, h, gconst, par):
+    """Midpoint step of ``(m + m_a) dv/dt = F``; ``f0`` is the force at ``(x, v)``."""
     inv_m = 1.0 / translational_mass(i, gconst)
-    f0 = force_on(i, x, v, gconst, par)
     xh = add_scaled(x, 0.5 * h, v)
     vh = add_scaled(v, 0.5 * h * inv_m, f0)
     fh = force_on(i, xh, vh, gconst, par)
@@ -252,14 +252,15 @@ def _roll1_acc(i, x, v, c, gconst, par, m_t):
 
 
 @njit(cache=True)
-def integrate_roll1(i, x, v, c, big_r, h, gconst, par):
+def integrate_roll1(i, x, v, a0, c, big_r, h, gconst, par):
     """Midpoint step on the sphere of radius ``big_r`` about support centre ``c``.
 
-    Positions are projected onto the sphere, velocities carried along it by
-    parallel transport (so their magnitude is not lost to projection).
+    ``a0`` is the tangential acceleration at ``(x, v)``.  Positions are
+    projected onto the sphere, velocities carried along it by parallel
+    transport (so their magnitude is not lost to projection).
     """
     m_t = roll1_mass(i, gconst, par)
-    a0, n0 = _roll1_acc(i, x, v, c, gconst, par, m_t)
+    n0 = unit(sub(x, c))
     xh, nh = sphere_project(add_scaled(x, 0.5 * h, v), c, big_r)
     vh = transport(add_scaled(v, 0.5 * h, a0), n0, nh)
     ah, _ = _roll1_acc(i, xh, vh, c, gconst, par, m_t)
@@ -278,17 +279,23 @@ def _roll2_alpha(i, x0, xo, a_hat, xi, c1, c2, theta, omega, m_g, gconst, par):
 
 
 @njit(cache=True)
-def integrate_roll2(i, x, v, c1, c2, r1, r2, h, gconst, par):
-    """Midpoint step in the angle theta about the axis through both supports.
-
-    ``M_g xi theta'' = F_theta`` (eq 44); the new centre is the rotation of
-    eqs 41-43, so both contact distances hold to round-off.
-    """
+def _roll2_start(i, x, v, c1, c2, r1, r2, gconst, par):
     xo, a_hat, xi, _ = groove_frame(c1, c2, r1, r2)
     t0 = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
     omega = dot(v, t0) / xi
     m_g = roll2_mass(i, groove_cos_half_gamma(x, c1, c2), gconst, par)
-    al0 = _roll2_alpha(i, x, xo, a_hat, xi, c1, c2, 0.0, omega, m_g, gconst, par)
+    return xo, a_hat, xi, omega, m_g
+
+
+@njit(cache=True)
+def integrate_roll2(i, x, v, al0, c1, c2, r1, r2, h, gconst, par):
+    """Midpoint step in the angle theta about the axis through both supports.
+
+    ``M_g xi theta'' = F_theta`` (eq 44), ``al0`` being theta'' at ``(x, v)``;
+    the new centre is the rotation of eqs 41-43, so both contact distances
+    hold to round-off.
+    """
+    xo, a_hat, xi, omega, m_g = _roll2_start(i, x, v, c1, c2, r1, r2, gconst, par)
     th_h = 0.5 * h * omega
     om_h = omega + 0.5 * h * al0
     al_h = _roll2_alpha(i, x, xo, a_hat, xi, c1, c2, th_h, om_h, m_g, gconst, par)
@@ -300,17 +307,46 @@ def integrate_roll2(i, x, v, c1, c2, r1, r2, h, gconst, par):
 
 
 @njit(cache=True)
-def integrate(i, st, x, v, ca, cb, h, pos, gconst, par, length, width):
-    """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``."""
+def initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width):
+    """What a step of grain ``i`` from ``(x, v)`` needs of the forces there (:func:`integrate_from`).
+
+    The force (FREE), the tangential acceleration (ROLL1) or ``theta''``
+    (ROLL2, first entry).  Steps of different lengths from one state share it:
+    the search for an event's time evaluates it once.
+    """
     r = gconst[i, G_R]
     if st == ROLL1:
         c = image_near(ca, x, pos, length, width)
-        return integrate_roll1(i, x, v, c, r + gconst[ca, G_R], h, gconst, par)
+        a0, _ = _roll1_acc(i, x, v, c, gconst, par, roll1_mass(i, gconst, par))
+        return a0
     if st == ROLL2:
         c1 = image_near(ca, x, pos, length, width)
         c2 = image_near(cb, x, pos, length, width)
-        return integrate_roll2(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], h, gconst, par)
-    return integrate_free(i, x, v, h, gconst, par)
+        xo, a_hat, xi, omega, m_g = _roll2_start(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R],
+                                                 gconst, par)
+        return (_roll2_alpha(i, x, xo, a_hat, xi, c1, c2, 0.0, omega, m_g, gconst, par), 0.0, 0.0)
+    return force_on(i, x, v, gconst, par)
+
+
+@njit(cache=True)
+def integrate_from(i, st, x, v, d0, ca, cb, h, pos, gconst, par, length, width):
+    """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``; ``d0`` from :func:`initial_rate`."""
+    r = gconst[i, G_R]
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        return integrate_roll1(i, x, v, d0, c, r + gconst[ca, G_R], h, gconst, par)
+    if st == ROLL2:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        return integrate_roll2(i, x, v, d0[0], c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], h, gconst, par)
+    return integrate_free(i, x, v, d0, h, gconst, par)
+
+
+@njit(cache=True)
+def integrate(i, st, x, v, ca, cb, h, pos, gconst, par, length, width):
+    """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``."""
+    return integrate_from(i, st, x, v, initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width), ca, cb,
+                          h, pos, gconst, par, length, width)
 
 
 # ------------------------------------------------------------------ normal forces
@@ -431,6 +467,26 @@ def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp
     traj_i[j, TI_CA] = contacts[j, 0]
     traj_i[j, TI_CB] = contacts[j, 1]
     traj_i[j, TI_STAMP] = stamp
+
+
+@njit(cache=True)
+def within_reach(x, reach, cand, ncand, pos, gconst, length, width):
+    """Keep, in place, the candidates whose surface is within ``reach`` of ``x``; returns how many.
+
+    A cell query returns whole cells; the grains it keeps here are all a
+    grain moving from ``x`` can meet, so the event search tests fewer.
+    """
+    k = 0
+    for q in range(ncand):
+        j = cand[q]
+        rr = reach + gconst[j, G_R]
+        dx = min_image(pos[j, 0] - x[0], length)
+        dy = min_image(pos[j, 1] - x[1], width)
+        dz = pos[j, 2] - x[2]
+        if dx * dx + dy * dy + dz * dz <= rr * rr:
+            cand[k] = j
+            k += 1
+    return k
 
 
 @njit(cache=True)
@@ -672,11 +728,12 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
 
 
 @njit(cache=True)
-def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
+def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
                  width, traj, traj_i, stamp):
     """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
 
-    The event at the full step is bracketed in ``[0, 1]`` and narrowed by
+    Trial steps start from ``(x0, v0)``, whose rates ``d0`` they share
+    (:func:`initial_rate`).  The event at the full step is bracketed in ``[0, 1]`` and narrowed by
     false position with the Illinois rule on :func:`event_value`; whenever a
     trial point shows another event, that one becomes the target (it comes
     first).  Stops when the grain at ``lo`` is within ``2 * 1e-9`` of its
@@ -707,7 +764,7 @@ def locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left, cand, nca
                 s = 0.5 * (lo + hi)
         else:
             s = 0.5 * (lo + hi)
-        xm, vm = integrate(i, st, x0, v0, ca, cb, s * t_left, pos, gconst, par, length, width)
+        xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
         t_m = (1.0 - s) * t_left
         c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
                                    traj, traj_i, stamp, t_m)
@@ -1170,7 +1227,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             start_path(i, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         x0 = (pos[i, 0], pos[i, 1], pos[i, 2])
         v0 = (vel[i, 0], vel[i, 1], vel[i, 2])
-        x1, v1 = integrate(i, st, x0, v0, ca, cb, t_left, pos, gconst, par, length, width)
+        d0 = initial_rate(i, st, x0, v0, ca, cb, pos, gconst, par, length, width)
+        x1, v1 = integrate_from(i, st, x0, v0, d0, ca, cb, t_left, pos, gconst, par, length, width)
         if not (math.isfinite(x1[0]) and math.isfinite(x1[1]) and math.isfinite(x1[2])
                 and math.isfinite(v1[0]) and math.isfinite(v1[1]) and math.isfinite(v1[2])):
             fdiag[F_LOST_TIME] = t
@@ -1179,6 +1237,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         r = gconst[i, G_R]
         reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r + margin
         ncand = cell_query(levels, z0, head, nxt, x0[0], x0[1], reach, x0[2] - reach, x0[2] + reach, cand)
+        ncand = within_reach(x0, reach, cand, ncand, pos, gconst, length, width)
         code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
                                         traj, traj_i, stamp, 0.0)
         if code == 0:
@@ -1195,13 +1254,13 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         xl, vl = x0, v0
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
-        xm, vm = integrate(i, st, x0, v0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
+        xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
         c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
                                    traj, traj_i, stamp, (1.0 - s_min) * t_left)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
-            lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, x1, v1, ca, cb, code, partner, t_left,
+            lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left,
                                                               cand, ncand, pos, gconst, par, length, width, traj,
                                                               traj_i, stamp)
         if lo == 0.0:
@@ -1817,31 +1876,38 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
     velocity became non-finite) or TOO_MANY_SUBSTEPS.
     """
+    # the arrays of the caller, without reference counting (see :mod:`.unmanaged`)
+    pos, vel, state, contacts, supports = borrowed(pos), borrowed(vel), borrowed(state), borrowed(contacts), \
+        borrowed(supports)
+    gconst, par, fluct, levels, head, nxt, gclass = borrowed(gconst), borrowed(par), borrowed(fluct), \
+        borrowed(levels), borrowed(head), borrowed(nxt), borrowed(gclass)
+    moving, slot, nmov, dirty, dirty_list, ndirty = borrowed(moving), borrowed(slot), borrowed(nmov), \
+        borrowed(dirty), borrowed(dirty_list), borrowed(ndirty)
+    counts, fdiag, events, nev, series, fraction = borrowed(counts), borrowed(fdiag), borrowed(events), \
+        borrowed(nev), borrowed(series), borrowed(fraction)
     n = pos.shape[0]
-    buf = np.empty(n, dtype=np.int64)
-    cand = np.empty(n, dtype=np.int64)
-    work = np.empty(n, dtype=np.int64)
-    slow = np.zeros(n, dtype=np.bool_)
-    keys = np.empty(n)
     max_pairs = 8 * n
-    pair_i = np.empty(max_pairs, dtype=np.int64)
-    pair_j = np.empty(max_pairs, dtype=np.int64)
-    pair_n = np.empty((max_pairs, 3))
-    pair_k = np.empty((max_pairs, 4))
-    pair_lam = np.empty(max_pairs)
-    ids = np.empty(MAX_SUPPORTS, dtype=np.int64)
-    centres = np.empty((MAX_SUPPORTS, 3))
-    rsum = np.empty(MAX_SUPPORTS)
     # the paths of this sub-step: a row per grain (its present stretch), then the
     # earlier stretches, then the count of those
     paths = par[P_PATHS] > 0.0
     n_earlier = 4 * n if paths else 0
-    traj = np.zeros((n + n_earlier + 1, N_TRAJ))
-    traj_i = np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64)
-    start = np.empty((n, 6))
-    start_i = np.empty((n, 3), dtype=np.int64)
-    queue = np.empty(4 * n, dtype=np.int64)
-    qinfo = np.zeros(2, dtype=np.int64)
+    # work arrays, held to the end (``hold``) and used through borrowed views
+    own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
+             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(2, dtype=np.int64))
+    own_f = (np.empty(n), np.empty(max_pairs), np.empty(MAX_SUPPORTS))
+    own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
+             np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)))
+    own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+    own_b = np.zeros(n, dtype=np.bool_)
+    buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
+    pair_i, pair_j, ids, queue, qinfo = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
+        borrowed(own_i[6]), borrowed(own_i[7])
+    keys, pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2])
+    pair_n, pair_k, centres, traj, start = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
+        borrowed(own_2[3]), borrowed(own_2[4])
+    traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
+    slow = borrowed(own_b)
     stamp = 0 if paths else -1
     margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
     area = length * width
@@ -1871,6 +1937,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
+            hold((own_i, own_f, own_2, own_2i, own_b))
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
         for sub_i in range(n_sub):
@@ -1918,6 +1985,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo)
                 if code != OK:
+                    hold((own_i, own_f, own_2, own_2i, own_b))
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
@@ -1945,4 +2013,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 2] = v_sum
         series[step, 3] = n_fast
         series[step, 4] = v_fast
+    hold((own_i, own_f, own_2, own_2i, own_b))
     return OK, n_steps, -1
