@@ -146,9 +146,10 @@ _N_SERIES = 5          # per-step series columns before the size fractions
 
 # the path of each moving grain through the current sub-step (``traj``, ``traj_i``):
 # the state its present smooth stretch starts from, the time then left in the
-# sub-step, and the time left where the grain now stands (0 once it is done)
-T_LEFT, T_X, T_V, T_REM, T_STATIC = 0, 1, 4, 7, 8
-N_TRAJ = 9
+# sub-step, the time left where the grain now stands (0 once it is done), and
+# the rates at the start of the stretch (:func:`initial_rate`; NaN until known)
+T_LEFT, T_X, T_V, T_REM, T_STATIC, T_D0 = 0, 1, 4, 7, 8, 9
+N_TRAJ = 12
 TI_STATE, TI_CA, TI_CB, TI_STAMP, TI_TOUCHED, TI_PREV = range(6)
 N_TRAJ_I = 6
 
@@ -403,8 +404,12 @@ def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
         return x0, (0.0, 0.0, 0.0), min(t0, t_rem)
     if t0 <= t_rem:
         return x0, v0, t0
-    x, v = integrate(j, traj_i[row, TI_STATE], x0, v0, traj_i[row, TI_CA], traj_i[row, TI_CB], t0 - t_rem, pos,
-                     gconst, par, length, width)
+    st, ca, cb = traj_i[row, TI_STATE], traj_i[row, TI_CA], traj_i[row, TI_CB]
+    if math.isnan(traj[row, T_D0]):
+        traj[row, T_D0], traj[row, T_D0 + 1], traj[row, T_D0 + 2] = initial_rate(j, st, x0, v0, ca, cb, pos, gconst,
+                                                                                par, length, width)
+    d0 = (traj[row, T_D0], traj[row, T_D0 + 1], traj[row, T_D0 + 2])
+    x, v = integrate_from(j, st, x0, v0, d0, ca, cb, t0 - t_rem, pos, gconst, par, length, width)
     return x, v, t_rem
 
 
@@ -460,6 +465,7 @@ def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp
     traj[j, T_LEFT] = t_left
     traj[j, T_REM] = 0.0 if static else t_left
     traj[j, T_STATIC] = 1.0 if static else 0.0
+    traj[j, T_D0] = math.nan        # its rates, once asked for (:func:`_on_path_at`)
     for a in range(3):
         traj[j, T_X + a] = pos[j, a]
         traj[j, T_V + a] = vel[j, a]
@@ -1186,6 +1192,34 @@ def stokes_number(vn, diameter, par):
 
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit(cache=True)
+def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
+                         events, nev):
+    """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
+
+    Returns whether it had such a contact (its state is then new).
+    """
+    st = state[i]
+    if st != ROLL1 and st != ROLL2:
+        return False
+    ca = contacts[i, 0]
+    cb = contacts[i, 1]
+    if not ((ca >= 0 and not is_stationary(state[ca])) or (cb >= 0 and not is_stationary(state[cb]))):
+        return False
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    v = (vel[i, 0], vel[i, 1], vel[i, 2])
+    m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+    k = 0
+    for j in (ca, cb):
+        if j >= 0 and is_stationary(state[j]):
+            ids[k] = j
+            k += 1
+    new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length, width,
+                               h)
+    log_event(events, nev, counts, t, i, st, new, x, -1)
+    return True
+
+
+@njit(cache=True)
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
                   margin, traj, traj_i, stamp, queue, qinfo):
@@ -1206,28 +1240,18 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         if t_left <= 0.0:
             traj[i, T_REM] = 0.0
             return OK
+        if drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
+                                counts, events, nev):
+            continue
         ca = contacts[i, 0]
         cb = contacts[i, 1]
-        # contacts that started moving no longer carry the grain
-        if (ca >= 0 and not is_stationary(state[ca])) or \
-           (cb >= 0 and not is_stationary(state[cb])):
-            x = (pos[i, 0], pos[i, 1], pos[i, 2])
-            v = (vel[i, 0], vel[i, 1], vel[i, 2])
-            m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
-            k = 0
-            for j in (ca, cb):
-                if j >= 0 and is_stationary(state[j]):
-                    ids[k] = j
-                    k += 1
-            new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports,
-                                       par, length, width, h)
-            log_event(events, nev, counts, t, i, st, new, x, -1)
-            continue
         if stamp >= 0:
             start_path(i, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         x0 = (pos[i, 0], pos[i, 1], pos[i, 2])
         v0 = (vel[i, 0], vel[i, 1], vel[i, 2])
         d0 = initial_rate(i, st, x0, v0, ca, cb, pos, gconst, par, length, width)
+        if stamp >= 0:
+            traj[i, T_D0], traj[i, T_D0 + 1], traj[i, T_D0 + 2] = d0
         x1, v1 = integrate_from(i, st, x0, v0, d0, ca, cb, t_left, pos, gconst, par, length, width)
         if not (math.isfinite(x1[0]) and math.isfinite(x1[1]) and math.isfinite(x1[2])
                 and math.isfinite(v1[0]) and math.isfinite(v1[1]) and math.isfinite(v1[2])):
@@ -1950,6 +1974,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 traj_i[traj_i.shape[0] - 1, 0] = 0
             qinfo[0] = 0
             qinfo[1] = min(queue.shape[0], 4 * nm + 16)
+            t_sub = t + sub_i * h
             # grains ahead first: a grain that follows another mostly meets it
             # after it has gone its way
             for q in range(nm):
@@ -1957,7 +1982,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 keys[q] = -pos[g, 0]
                 traj[g, T_REM] = h
                 if paths:
-                    start_path(g, h, False, pos, vel, state, contacts, traj, traj_i, stamp)
+                    # the path each grain is seen on starts from its motion on stationary contacts
+                    drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
+                                         width, ids, counts, events, nev)
+                    start_path(g, h, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
                         start[g, 3 + a] = vel[g, a]
@@ -1967,7 +1995,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             order = np.argsort(keys[:nm])
             for q in range(nm):
                 work[q] = moving[order[q]]
-            t_sub = t + sub_i * h
             n_queued = 0
             q = 0
             while q < nm or n_queued < qinfo[0]:
