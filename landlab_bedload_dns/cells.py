@@ -27,6 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .unmanaged import njit_uncounted
+
 # columns of the per-class parameter table
 _CWX, _CWY, _CWZ, _NX, _NY, _NZ, _OFF, _RMAX = range(8)
 
@@ -41,13 +43,15 @@ def _class_of(d, d_max, n_levels):
     return lev
 
 
-@njit(cache=True)
+@njit_uncounted
 def _wrap_index(i, n):
+    if 0 <= i < n:          # the common case: no integer division
+        return i
     i = i % n
     return i + n if i < 0 else i
 
 
-@njit(cache=True)
+@njit_uncounted
 def _cell_index(levels, lev, x, y, z, z0):
     nx = int(levels[lev, _NX])
     ny = int(levels[lev, _NY])
@@ -58,7 +62,7 @@ def _cell_index(levels, lev, x, y, z, z0):
     return int(levels[lev, _OFF]) + (iz * ny + iy) * nx + ix
 
 
-@njit(cache=True)
+@njit_uncounted
 def cell_insert(levels, z0, head, nxt, grain_class, positions, i):
     """Add grain ``i`` (its class already in ``grain_class[i]``) to its cell."""
     c = _cell_index(levels, grain_class[i], positions[i, 0], positions[i, 1], positions[i, 2], z0)
@@ -66,7 +70,7 @@ def cell_insert(levels, z0, head, nxt, grain_class, positions, i):
     head[c] = i
 
 
-@njit(cache=True)
+@njit_uncounted
 def cell_remove(levels, z0, head, nxt, grain_class, positions, i):
     """Take grain ``i`` out of the cell of its current position."""
     c = _cell_index(levels, grain_class[i], positions[i, 0], positions[i, 1], positions[i, 2], z0)
@@ -83,7 +87,7 @@ def cell_remove(levels, z0, head, nxt, grain_class, positions, i):
         j = nxt[j]
 
 
-@njit(cache=True)
+@njit_uncounted
 def cell_move(levels, z0, head, nxt, grain_class, positions, i, x, y, z):
     """Move grain ``i`` to ``(x, y, z)``, changing cells only if it leaves its own."""
     lev = grain_class[i]
@@ -96,7 +100,7 @@ def cell_move(levels, z0, head, nxt, grain_class, positions, i, x, y, z):
         positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
 
 
-@njit(cache=True)
+@njit_uncounted
 def _axis_range(lo, hi, width, n):
     """First cell and count of cells covering [lo, hi] on a periodic axis."""
     i0 = int(math.floor(lo / width))
@@ -107,7 +111,7 @@ def _axis_range(lo, hi, width, n):
     return i0, count
 
 
-@njit(cache=True)
+@njit_uncounted
 def cell_query(levels, z0, head, nxt, x, y, reach, zlo, zhi, out):
     """Grains whose cells overlap a box around ``(x, y)``.
 
@@ -121,7 +125,7 @@ def cell_query(levels, z0, head, nxt, x, y, reach, zlo, zhi, out):
     return cell_query_box(levels, z0, head, nxt, x, y, reach, reach, zlo, zhi, out)
 
 
-@njit(cache=True)
+@njit_uncounted
 def cell_query_box(levels, z0, head, nxt, x, y, half_x, half_y, zlo, zhi, out):
     """:func:`cell_query` with its own half-widths in x and y (a strip upstream of a grain)."""
     count = 0
@@ -142,16 +146,25 @@ def cell_query_box(levels, z0, head, nxt, x, y, half_x, half_y, zlo, zhi, out):
         # (numba's math.floor returns an int64, which such values overflow)
         iz0 = int(min(max((zlo - rmax - z0) / cwz, 0.0), nz - 1.0))
         iz1 = int(min(max((zhi + rmax - z0) / cwz, 0.0), nz - 1.0))
+        ix_first = _wrap_index(ix0, nx)
+        iy_first = _wrap_index(iy0, ny)
         for iz in range(iz0, iz1 + 1):
+            iy = iy_first
             for jy in range(cy):
-                iy = _wrap_index(iy0 + jy, ny)
                 base = off + (iz * ny + iy) * nx
+                ix = ix_first
                 for jx in range(cx):
-                    j = head[base + _wrap_index(ix0 + jx, nx)]
+                    j = head[base + ix]
                     while j >= 0:
                         out[count] = j
                         count += 1
                         j = nxt[j]
+                    ix += 1
+                    if ix == nx:
+                        ix = 0
+                iy += 1
+                if iy == ny:
+                    iy = 0
     return count
 
 

@@ -42,14 +42,20 @@ import numpy as np
 from numba import njit
 
 from .flow import FLOW_UNIFORM, profile_velocity, shelter_at
+from .unmanaged import njit_uncounted
 
 DRAG_LAWS = {"dallavalle": 0, "schiller_naumann": 1, "constant": 2}
 
 _GL_X = np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526])
 _GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538])
+# the nodes of a fully exposed sphere (theta from -pi/2 to pi/2): sin(theta_k) and
+# the weights w_k cos(theta_k)**2, worked out once
+_FULL_SIN = np.sin(0.5 * np.pi * _GL_X)
+_FULL_W = _GL_W * np.cos(0.5 * np.pi * _GL_X) ** 2
+_FULL_WSUM = float(_FULL_W.sum())
 
 
-@njit(cache=True)
+@njit_uncounted
 def drag_coefficient(re, law, constant):
     """Drag coefficient of a sphere at particle Reynolds number ``re``."""
     if law == 2:
@@ -60,7 +66,7 @@ def drag_coefficient(re, law, constant):
     return 0.44 + 24.4 / re
 
 
-@njit(cache=True)
+@njit_uncounted
 def _theta_low(zc, r, z_bed):
     s = (z_bed - zc) / r
     if s <= -1.0:
@@ -77,7 +83,7 @@ def exposed_area(zc, r, z_bed):
     return r * r * (0.5 * math.pi - t - math.sin(t) * math.cos(t))
 
 
-@njit(cache=True)
+@njit_uncounted
 def _lift(zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho, cl, area):
     """``1/2 rho C_L A [(U_top - v_x)**2 - (U_bot - v_x)**2]`` (Wiberg & Smith 1985)."""
     u_top = factor * profile_velocity(zc + r, kind, u_uniform, u_star, z_d, z0) * shelter_at(zc + r, row, off, nterm)
@@ -85,7 +91,7 @@ def _lift(zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, 
     return 0.5 * rho * cl * area * ((u_top - vx) ** 2 - (u_bot - vx) ** 2)
 
 
-@njit(cache=True)
+@njit_uncounted
 def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho, nu, law,
                 cd_const, centre_only, lift_coefficient):
     """Drag (and lift if ``lift_coefficient > 0``) on a grain at height ``zc`` moving at ``v``.
@@ -95,11 +101,16 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
     ``kind`` selects the uniform stream ``u_uniform`` (whole grain exposed) or
     the log law with friction velocity ``u_star`` over datum ``z_d``.
     """
-    z_bed = zc - r if kind == FLOW_UNIFORM else max(zc - r, z_d + z0)
-    t_lo = _theta_low(zc, r, z_bed)
-    if t_lo >= 0.5 * math.pi:
-        return 0.0, 0.0, 0.0
-    area = r * r * (0.5 * math.pi - t_lo - math.sin(t_lo) * math.cos(t_lo))
+    full = kind == FLOW_UNIFORM or zc - r >= z_d + z0
+    z_bed = zc - r if full else z_d + z0
+    if full:
+        t_lo = -0.5 * math.pi
+        area = math.pi * r * r
+    else:
+        t_lo = _theta_low(zc, r, z_bed)
+        if t_lo >= 0.5 * math.pi:
+            return 0.0, 0.0, 0.0
+        area = r * r * (0.5 * math.pi - t_lo - math.sin(t_lo) * math.cos(t_lo))
     vp2 = vy * vy + vz * vz
     mid = 0.5 * (0.5 * math.pi + t_lo)
     span = 0.5 * (0.5 * math.pi - t_lo)
@@ -114,6 +125,9 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
         if n_nodes == 1:
             z = zc
             w = 1.0
+        elif full:
+            w = _FULL_W[k]
+            z = zc + r * _FULL_SIN[k]
         else:
             th = mid + span * _GL_X[k]
             c = math.cos(th)

@@ -53,7 +53,7 @@ from .contacts import (
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
-from .unmanaged import borrowed, hold
+from .unmanaged import borrowed, hold, njit_uncounted
 from .options import (
     P_AMP,
     P_CD,
@@ -155,14 +155,14 @@ N_TRAJ_I = 6
 
 
 # ------------------------------------------------------------------ states
-@njit(cache=True)
+@njit_uncounted
 def is_stationary(s):
     """REST or FIXED: a grain that can carry others."""
     return s == REST or s == FIXED
 
 
 # ------------------------------------------------------------------ forces
-@njit(cache=True)
+@njit_uncounted
 def force_on(i, x, v, gconst, par):
     """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight, and drag if exposed."""
     vol = gconst[i, G_VOL]
@@ -184,19 +184,19 @@ def force_on(i, x, v, gconst, par):
     return (fx, fy, fz)
 
 
-@njit(cache=True)
+@njit_uncounted
 def translational_mass(i, gconst):
     return gconst[i, G_MASS] + gconst[i, G_MADD]
 
 
-@njit(cache=True)
+@njit_uncounted
 def roll1_mass(i, gconst, par):
     """Tangential inertia on one support: ``m + m_a + I/r**2`` (roll) or ``m + m_a``."""
     m = gconst[i, G_MASS] + gconst[i, G_MADD]
     return m + gconst[i, G_INERT] if par[P_MODE] == 0 else m
 
 
-@njit(cache=True)
+@njit_uncounted
 def roll2_mass(i, cos_half_gamma, gconst, par):
     """Inertia in a groove: ``m + m_a + I/(r cos(gamma/2))**2`` (roll) or ``m + m_a``."""
     m = gconst[i, G_MASS] + gconst[i, G_MADD]
@@ -206,13 +206,13 @@ def roll2_mass(i, cos_half_gamma, gconst, par):
 
 
 # ------------------------------------------------------------------ geometry helpers
-@njit(cache=True)
+@njit_uncounted
 def image_near(j, p, pos, length, width):
     """Centre of grain ``j`` at its periodic image nearest to ``p``."""
     return (p[0] + min_image(pos[j, 0] - p[0], length), p[1] + min_image(pos[j, 1] - p[1], width), pos[j, 2])
 
 
-@njit(cache=True)
+@njit_uncounted
 def transport(vec, n0, n1):
     """Rotate ``vec`` by the smallest rotation that takes unit ``n0`` to ``n1``."""
     k = cross(n0, n1)
@@ -227,7 +227,7 @@ def transport(vec, n0, n1):
             vec[2] * c + kv[2] * s + kh[2] * kd)
 
 
-@njit(cache=True)
+@njit_uncounted
 def groove_cos_half_gamma(x, c1, c2):
     """cos(gamma/2), gamma the angle between the two contact normals at ``x``."""
     n1 = unit(sub(x, c1))
@@ -236,7 +236,7 @@ def groove_cos_half_gamma(x, c1, c2):
 
 
 # ------------------------------------------------------------------ integrators
-@njit(cache=True)
+@njit_uncounted
 def integrate_free(i, x, v, f0, h, gconst, par):
     """Midpoint step of ``(m + m_a) dv/dt = F``; ``f0`` is the force at ``(x, v)``."""
     inv_m = 1.0 / translational_mass(i, gconst)
@@ -246,13 +246,13 @@ def integrate_free(i, x, v, f0, h, gconst, par):
     return add_scaled(x, h, vh), add_scaled(v, h * inv_m, fh)
 
 
-@njit(cache=True)
+@njit_uncounted
 def _roll1_acc(i, x, v, c, gconst, par, m_t):
     n = unit(sub(x, c))
     return scale(1.0 / m_t, tangential_part(force_on(i, x, v, gconst, par), n)), n
 
 
-@njit(cache=True)
+@njit_uncounted
 def integrate_roll1(i, x, v, a0, c, big_r, h, gconst, par):
     """Midpoint step on the sphere of radius ``big_r`` about support centre ``c``.
 
@@ -270,7 +270,7 @@ def integrate_roll1(i, x, v, a0, c, big_r, h, gconst, par):
     return x1, tangential_part(v1, n1)
 
 
-@njit(cache=True)
+@njit_uncounted
 def _roll2_alpha(i, x0, xo, a_hat, xi, c1, c2, theta, omega, m_g, gconst, par):
     x = groove_rotate(x0, xo, c1, c2, theta)
     t_hat = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
@@ -279,7 +279,7 @@ def _roll2_alpha(i, x0, xo, a_hat, xi, c1, c2, theta, omega, m_g, gconst, par):
     return dot(f, t_hat) / (m_g * xi)
 
 
-@njit(cache=True)
+@njit_uncounted
 def _roll2_start(i, x, v, c1, c2, r1, r2, gconst, par):
     xo, a_hat, xi, _ = groove_frame(c1, c2, r1, r2)
     t0 = cross(a_hat, scale(1.0 / xi, sub(x, xo)))
@@ -288,7 +288,7 @@ def _roll2_start(i, x, v, c1, c2, r1, r2, gconst, par):
     return xo, a_hat, xi, omega, m_g
 
 
-@njit(cache=True)
+@njit_uncounted
 def integrate_roll2(i, x, v, al0, c1, c2, r1, r2, h, gconst, par):
     """Midpoint step in the angle theta about the axis through both supports.
 
@@ -307,7 +307,7 @@ def integrate_roll2(i, x, v, al0, c1, c2, r1, r2, h, gconst, par):
     return x1, scale(omega1 * xi, t1)
 
 
-@njit(cache=True)
+@njit_uncounted
 def initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width):
     """What a step of grain ``i`` from ``(x, v)`` needs of the forces there (:func:`integrate_from`).
 
@@ -329,7 +329,7 @@ def initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width):
     return force_on(i, x, v, gconst, par)
 
 
-@njit(cache=True)
+@njit_uncounted
 def integrate_from(i, st, x, v, d0, ca, cb, h, pos, gconst, par, length, width):
     """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``; ``d0`` from :func:`initial_rate`."""
     r = gconst[i, G_R]
@@ -343,7 +343,7 @@ def integrate_from(i, st, x, v, d0, ca, cb, h, pos, gconst, par, length, width):
     return integrate_free(i, x, v, d0, h, gconst, par)
 
 
-@njit(cache=True)
+@njit_uncounted
 def integrate(i, st, x, v, ca, cb, h, pos, gconst, par, length, width):
     """Advance grain ``i`` in state ``st`` (contacts ``ca``, ``cb``) by ``h``."""
     return integrate_from(i, st, x, v, initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width), ca, cb,
@@ -371,20 +371,20 @@ def roll2_normal_forces(i, x, v, c1, c2, r1, r2, gconst, par):
 
 
 # ------------------------------------------------------------------ paths through the sub-step
-@njit(cache=True)
+@njit_uncounted
 def on_path(j, state, traj_i, stamp):
     """Whether grain ``j`` moves along a path recorded for this sub-step (never: ``stamp`` < 0)."""
     s = state[j]
     return has_path(j, traj_i, stamp) and (s == FREE or s == ROLL1 or s == ROLL2)
 
 
-@njit(cache=True)
+@njit_uncounted
 def has_path(j, traj_i, stamp):
     """Whether grain ``j`` moved in this sub-step (it may have stopped since)."""
     return stamp >= 0 and traj_i[j, TI_STAMP] == stamp
 
 
-@njit(cache=True)
+@njit_uncounted
 def path_stretch(j, t_rem, traj, traj_i):
     """Row of ``traj`` holding the stretch of grain ``j``'s path that runs when ``t_rem`` of the sub-step is left."""
     row = j
@@ -393,7 +393,7 @@ def path_stretch(j, t_rem, traj, traj_i):
     return row
 
 
-@njit(cache=True)
+@njit_uncounted
 def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
     """Position, velocity and time left of grain ``j`` on its recorded path when ``t_rem`` is left."""
     row = path_stretch(j, t_rem, traj, traj_i)
@@ -413,7 +413,7 @@ def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
     return x, v, t_rem
 
 
-@njit(cache=True)
+@njit_uncounted
 def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, width):
     """Position and velocity of grain ``j`` when ``t_rem`` of the sub-step is left, and the time left there.
 
@@ -429,7 +429,7 @@ def path_point(j, t_rem, pos, vel, traj, traj_i, stamp, gconst, par, length, wid
     return _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width)
 
 
-@njit(cache=True)
+@njit_uncounted
 def path_centre(j, p, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width):
     """Centre of grain ``j`` when ``t_rem`` of the sub-step is left (:func:`path_point`), nearest image to ``p``."""
     if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
@@ -475,7 +475,7 @@ def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp
     traj_i[j, TI_STAMP] = stamp
 
 
-@njit(cache=True)
+@njit_uncounted
 def within_reach(x, reach, cand, ncand, pos, gconst, length, width):
     """Keep, in place, the candidates whose surface is within ``reach`` of ``x``; returns how many.
 
@@ -640,7 +640,7 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
 
 
 # ------------------------------------------------------------------ events
-@njit(cache=True)
+@njit_uncounted
 def _deeper(j, gap, worst, code, partner):
     """Keep the smallest relative gap; one below the overlap tolerance makes ``j`` the impact partner."""
     if gap < worst:
@@ -651,7 +651,7 @@ def _deeper(j, gap, worst, code, partner):
     return worst, code, partner
 
 
-@njit(cache=True)
+@njit_uncounted
 def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
     """First kind of event at trial state ``(x, v)``, when ``t_rem`` of the sub-step is left.
 
@@ -704,7 +704,7 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
     return 0, -1, worst
 
 
-@njit(cache=True)
+@njit_uncounted
 def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
     """Signed distance to event ``code`` (with ``partner``): >= 0 before it, < 0 past it.
 
@@ -733,7 +733,7 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
     return max(n1, n2)
 
 
-@njit(cache=True)
+@njit_uncounted
 def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
                  width, traj, traj_i, stamp):
     """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
@@ -819,7 +819,7 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
     nev[0] = k + 1
 
 
-@njit(cache=True)
+@njit_uncounted
 def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
     """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
     cell_move(levels, z0, head, nxt, gclass, pos, i, x[0] % length, x[1] % width, x[2])

@@ -10,11 +10,32 @@ array).  The view owns nothing: it is valid only while the array it was taken
 from is alive, so take it only of arrays that outlive every use of the view —
 arrays given by the Python caller of a kernel, or arrays the kernel holds on
 to (:func:`hold`) until it is done.
+
+A borrowed view still costs a call of the counting functions (which return at
+once for it).  :data:`njit_uncounted` compiles a function without the counting
+altogether: it may take, index and slice arrays, but not create them (numba
+refuses to compile one that does).  The integrator's per-grain helpers that
+allocate nothing are compiled so; a function it calls inherits the setting
+unless it is compiled first from a counting caller.
 """
 
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+
+njit_uncounted = njit(cache=True, _nrt=False)
+"""Decorator: ``njit(cache=True)`` without reference counting (see the module's text).
+
+Examples
+--------
+>>> import numpy as np
+>>> @njit_uncounted
+... def row_sum(a, i):
+...     return a[i].sum()
+>>> float(row_sum(np.arange(6.0).reshape(2, 3), 1))
+12.0
+"""
 
 
 @intrinsic
