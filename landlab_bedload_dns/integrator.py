@@ -247,6 +247,13 @@ def integrate_free(i, x, v, f0, h, gconst, par):
 
 
 @njit_uncounted
+def free_position(i, x, v, f0, h, gconst):
+    """Where :func:`integrate_free` puts the grain (the midpoint velocity needs no new force)."""
+    inv_m = 1.0 / translational_mass(i, gconst)
+    return add_scaled(x, h, add_scaled(v, 0.5 * h * inv_m, f0))
+
+
+@njit_uncounted
 def _roll1_acc(i, x, v, c, gconst, par, m_t):
     n = unit(sub(x, c))
     return scale(1.0 / m_t, tangential_part(force_on(i, x, v, gconst, par), n)), n
@@ -261,13 +268,28 @@ def integrate_roll1(i, x, v, a0, c, big_r, h, gconst, par):
     transport (so their magnitude is not lost to projection).
     """
     m_t = roll1_mass(i, gconst, par)
-    n0 = unit(sub(x, c))
-    xh, nh = sphere_project(add_scaled(x, 0.5 * h, v), c, big_r)
-    vh = transport(add_scaled(v, 0.5 * h, a0), n0, nh)
+    n0, xh, nh, vh = _roll1_midpoint(x, v, a0, c, big_r, h)
     ah, _ = _roll1_acc(i, xh, vh, c, gconst, par, m_t)
     x1, n1 = sphere_project(add_scaled(x, h, vh), c, big_r)
     v1 = transport(add_scaled(transport(v, n0, nh), h, ah), nh, n1)
     return x1, tangential_part(v1, n1)
+
+
+@njit_uncounted
+def _roll1_midpoint(x, v, a0, c, big_r, h):
+    """Normal at the start, then midpoint position, normal and velocity of :func:`integrate_roll1`."""
+    n0 = unit(sub(x, c))
+    xh, nh = sphere_project(add_scaled(x, 0.5 * h, v), c, big_r)
+    vh = transport(add_scaled(v, 0.5 * h, a0), n0, nh)
+    return n0, xh, nh, vh
+
+
+@njit_uncounted
+def roll1_position(x, v, a0, c, big_r, h):
+    """Where :func:`integrate_roll1` puts the grain (no force at the midpoint needed)."""
+    _, _, _, vh = _roll1_midpoint(x, v, a0, c, big_r, h)
+    x1, _ = sphere_project(add_scaled(x, h, vh), c, big_r)
+    return x1
 
 
 @njit_uncounted
@@ -308,6 +330,13 @@ def integrate_roll2(i, x, v, al0, c1, c2, r1, r2, h, gconst, par):
 
 
 @njit_uncounted
+def roll2_position(i, x, v, al0, c1, c2, r1, r2, h, gconst, par):
+    """Where :func:`integrate_roll2` puts the grain (no force at the midpoint needed)."""
+    xo, a_hat, xi, omega, _ = _roll2_start(i, x, v, c1, c2, r1, r2, gconst, par)
+    return groove_rotate(x, xo, c1, c2, h * (omega + 0.5 * h * al0))
+
+
+@njit_uncounted
 def initial_rate(i, st, x, v, ca, cb, pos, gconst, par, length, width):
     """What a step of grain ``i`` from ``(x, v)`` needs of the forces there (:func:`integrate_from`).
 
@@ -341,6 +370,20 @@ def integrate_from(i, st, x, v, d0, ca, cb, h, pos, gconst, par, length, width):
         c2 = image_near(cb, x, pos, length, width)
         return integrate_roll2(i, x, v, d0[0], c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], h, gconst, par)
     return integrate_free(i, x, v, d0, h, gconst, par)
+
+
+@njit_uncounted
+def position_from(i, st, x, v, d0, ca, cb, h, pos, gconst, par, length, width):
+    """Where :func:`integrate_from` puts grain ``i``, without its velocity (and the force that needs)."""
+    r = gconst[i, G_R]
+    if st == ROLL1:
+        c = image_near(ca, x, pos, length, width)
+        return roll1_position(x, v, d0, c, r + gconst[ca, G_R], h)
+    if st == ROLL2:
+        c1 = image_near(ca, x, pos, length, width)
+        c2 = image_near(cb, x, pos, length, width)
+        return roll2_position(i, x, v, d0[0], c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], h, gconst, par)
+    return free_position(i, x, v, d0, h, gconst)
 
 
 @njit_uncounted
@@ -394,8 +437,11 @@ def path_stretch(j, t_rem, traj, traj_i):
 
 
 @njit_uncounted
-def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
-    """Position, velocity and time left of grain ``j`` on its recorded path when ``t_rem`` is left."""
+def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width, with_velocity=True):
+    """Position, velocity and time left of grain ``j`` on its recorded path when ``t_rem`` is left.
+
+    ``with_velocity=False``: the velocity is not worked out (NaN where it would cost a force).
+    """
     row = path_stretch(j, t_rem, traj, traj_i)
     t0 = traj[row, T_LEFT]
     x0 = (traj[row, T_X], traj[row, T_X + 1], traj[row, T_X + 2])
@@ -409,6 +455,9 @@ def _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width):
         traj[row, T_D0], traj[row, T_D0 + 1], traj[row, T_D0 + 2] = initial_rate(j, st, x0, v0, ca, cb, pos, gconst,
                                                                                 par, length, width)
     d0 = (traj[row, T_D0], traj[row, T_D0 + 1], traj[row, T_D0 + 2])
+    if not with_velocity:
+        return position_from(j, st, x0, v0, d0, ca, cb, t0 - t_rem, pos, gconst, par, length, width), \
+            (math.nan, math.nan, math.nan), t_rem
     x, v = integrate_from(j, st, x0, v0, d0, ca, cb, t0 - t_rem, pos, gconst, par, length, width)
     return x, v, t_rem
 
@@ -435,7 +484,7 @@ def path_centre(j, p, t_rem, pos, traj, traj_i, stamp, gconst, par, length, widt
     if not has_path(j, traj_i, stamp) or t_rem == traj[j, T_REM]:
         x = (pos[j, 0], pos[j, 1], pos[j, 2])
     else:
-        x, _, _ = _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width)
+        x, _, _ = _on_path_at(j, t_rem, pos, traj, traj_i, gconst, par, length, width, False)
     return (p[0] + min_image(x[0] - p[0], length), p[1] + min_image(x[1] - p[1], width), x[2])
 
 
