@@ -83,7 +83,7 @@ def main(argv=None):
     p.add_argument("--no-shelter", action="store_true")
     p.add_argument("--shelter-eta", type=float, default=0.5)
     p.add_argument("--shelter-decay", type=float, default=2.0)
-    p.add_argument("--moving-contacts", default="wait", choices=["wait", "paths"],
+    p.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                    help="how moving grains meet within a sub-step (PhysicsOptions.moving_contacts)")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")

@@ -70,7 +70,7 @@ def run_yade(bed, shields, spinup, window, folder):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one stage, short windows")
-    parser.add_argument("--moving-contacts", default="wait", choices=["wait", "paths"],
+    parser.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                         help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
     args = parser.parse_args(argv)
     if shutil.which("yade") is None:

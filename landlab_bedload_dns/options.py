@@ -104,16 +104,17 @@ class PhysicsOptions:
         ``c``: a grain moves at most ``c D_min`` per sub-step.
     max_substeps : int
         A step that would need more sub-steps is refused with an error.
-    moving_contacts : {"wait", "paths"}
+    moving_contacts : {"paths", "wait"}
         How moving grains meet each other within a sub-step, in which they are
-        advanced one after another.  ``"wait"``: each meets the others where
-        they stand (some at the sub-step's end, some at its start), and a grain
-        that overlaps one it separates from waits for the rest of the
-        sub-step.  ``"paths"``: each meets the others where their own paths put
-        them at the same time; a partner already past the impact is put back
-        to it, one yet to get there is taken there; a safety net puts a grain
-        still overlapping another back to its sub-step start.  Slower, and
-        experimental (docs/integrator.md).
+        advanced one after another.  ``"paths"`` (default): each meets the
+        others where their own paths put them at the same time; a partner
+        already past the impact is put back to it, one yet to get there is
+        taken there; a safety net puts a grain still overlapping another back
+        to its sub-step start.  ``"wait"``: each meets the others where they
+        stand (some at the sub-step's end, some at its start), and a grain that
+        overlaps one it separates from waits for the rest of the sub-step:
+        faster at high stage, but dense moving layers stall and q* saturates
+        below the published relations from tau* = 0.2 (docs/validation.md).
     """
 
     rho_s: float = 2650.0
@@ -146,7 +147,7 @@ class PhysicsOptions:
     critical_stokes: float = 105.0
     substep_fraction: float = 0.05
     max_substeps: int = 10000
-    moving_contacts: str = "wait"
+    moving_contacts: str = "paths"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)

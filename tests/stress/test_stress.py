@@ -35,7 +35,7 @@ class Scene:
     slope_deg: float = 0.0
     amplitude: float = 1.0
     turbulence: str = "synthetic"
-    moving_contacts: str = "wait"
+    moving_contacts: str = "paths"
     slow: bool = False
 
 
@@ -47,8 +47,8 @@ SCENES = [
     Scene("step 10x the default (10 ms)", dt_factor=10.0),
     Scene("bed slope 20 deg, tau* = 0.05", shields=0.05, slope_deg=20.0),
     Scene("turbulence amplitude A = 2", amplitude=2.0),
-    Scene("tau* = 0.3, moving grains met on their paths", shields=0.3, moving_contacts="paths"),
-    Scene("tau* = 1.0, moving grains met on their paths", shields=1.0, duration=0.03, moving_contacts="paths"),
+    Scene("tau* = 0.3, moving grains wait for each other", shields=0.3, moving_contacts="wait"),
+    Scene("tau* = 1.0, moving grains wait for each other", shields=1.0, duration=0.03, moving_contacts="wait"),
     Scene("tau* = 1.0, sigma_phi = 1.0, larger bed", shields=1.0, sigma_phi=1.0, size=(32, 16), duration=0.1,
           slow=True),
     Scene("step 10x the default at tau* = 0.5", shields=0.5, dt_factor=10.0, duration=0.3, slow=True),
