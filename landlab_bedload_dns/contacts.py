@@ -45,7 +45,17 @@ FORCE_TOL = 1e-9
 @njit(cache=True)
 def min_image(d, length):
     """Shortest periodic image of a coordinate difference ``d`` in a box ``length``."""
+    if -0.5 * length < d < 0.5 * length:        # the common case: no division
+        return d
     return d - length * math.floor(d / length + 0.5)
+
+
+@njit(cache=True)
+def wrap_coordinate(x, length):
+    """``x`` wrapped into ``[0, length)`` (``x % length``, without the division when it is inside)."""
+    if 0.0 <= x < length:
+        return x
+    return x % length
 
 
 @njit(cache=True)

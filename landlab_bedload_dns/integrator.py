@@ -50,6 +50,7 @@ from .contacts import (
     sub,
     tangential_part,
     unit,
+    wrap_coordinate,
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
@@ -639,7 +640,7 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
     """
     r = gconst[m, G_R]
     reach = r * (1.0 + _TOUCH_TOL) + margin
-    nc = cell_query(levels, z0, head, nxt, xm[0] % length, xm[1] % width, reach, xm[2] - reach, xm[2] + reach,
+    nc = cell_query(levels, z0, head, nxt, wrap_coordinate(xm[0], length), wrap_coordinate(xm[1], width), reach, xm[2] - reach, xm[2] + reach,
                     cand)
     k = 0
     for q in range(nc):
@@ -871,7 +872,7 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
 @njit_uncounted
 def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
     """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
-    cell_move(levels, z0, head, nxt, gclass, pos, i, x[0] % length, x[1] % width, x[2])
+    cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length), wrap_coordinate(x[1], width), x[2])
 
 
 @njit(cache=True)
