@@ -52,7 +52,6 @@ _GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.
 # the weights w_k cos(theta_k)**2, worked out once
 _FULL_SIN = np.sin(0.5 * np.pi * _GL_X)
 _FULL_W = _GL_W * np.cos(0.5 * np.pi * _GL_X) ** 2
-_FULL_WSUM = float(_FULL_W.sum())
 
 
 @njit_uncounted
@@ -102,11 +101,12 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
     the log law with friction velocity ``u_star`` over datum ``z_d``.
     """
     full = kind == FLOW_UNIFORM or zc - r >= z_d + z0
-    z_bed = zc - r if full else z_d + z0
     if full:
+        z_bed = zc - r
         t_lo = -0.5 * math.pi
         area = math.pi * r * r
     else:
+        z_bed = z_d + z0
         t_lo = _theta_low(zc, r, z_bed)
         if t_lo >= 0.5 * math.pi:
             return 0.0, 0.0, 0.0

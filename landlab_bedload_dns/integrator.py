@@ -640,8 +640,8 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
     """
     r = gconst[m, G_R]
     reach = r * (1.0 + _TOUCH_TOL) + margin
-    nc = cell_query(levels, z0, head, nxt, wrap_coordinate(xm[0], length), wrap_coordinate(xm[1], width), reach, xm[2] - reach, xm[2] + reach,
-                    cand)
+    nc = cell_query(levels, z0, head, nxt, wrap_coordinate(xm[0], length), wrap_coordinate(xm[1], width), reach,
+                    xm[2] - reach, xm[2] + reach, cand)
     k = 0
     for q in range(nc):
         if cand[q] != other:
@@ -872,7 +872,8 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
 @njit_uncounted
 def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
     """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
-    cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length), wrap_coordinate(x[1], width), x[2])
+    cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length), wrap_coordinate(x[1], width),
+              x[2])
 
 
 @njit(cache=True)

@@ -15,8 +15,8 @@ A borrowed view still costs a call of the counting functions (which return at
 once for it).  :data:`njit_uncounted` compiles a function without the counting
 altogether: it may take, index and slice arrays, but not create them (numba
 refuses to compile one that does).  The integrator's per-grain helpers that
-allocate nothing are compiled so; a function it calls inherits the setting
-unless it is compiled first from a counting caller.
+allocate nothing are compiled so; numba hands the setting down to the
+functions they call that do not set it themselves.
 """
 
 from numba import njit, types
