@@ -395,7 +395,7 @@ def integrate(i, st, x, v, ca, cb, h, pos, gconst, par, length, width):
 
 
 # ------------------------------------------------------------------ normal forces
-@njit(cache=True)
+@njit_uncounted
 def roll1_normal_force(i, x, v, c, big_r, gconst, par):
     """``N = -F.n - (m + m_a) |v|**2 / R`` of a grain rolling on one support."""
     n = unit(sub(x, c))
@@ -403,7 +403,7 @@ def roll1_normal_force(i, x, v, c, big_r, gconst, par):
     return -dot(f, n) - translational_mass(i, gconst) * dot(v, v) / big_r
 
 
-@njit(cache=True)
+@njit_uncounted
 def roll2_normal_forces(i, x, v, c1, c2, r1, r2, gconst, par):
     """Both support forces of a grain in a groove, centripetal term included."""
     xo, a_hat, xi, _ = groove_frame(c1, c2, r1, r2)
@@ -489,7 +489,7 @@ def path_centre(j, p, t_rem, pos, traj, traj_i, stamp, gconst, par, length, widt
     return (p[0] + min_image(x[0] - p[0], length), p[1] + min_image(x[1] - p[1], width), x[2])
 
 
-@njit(cache=True)
+@njit_uncounted
 def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp):
     """Start a new stretch of grain ``j``'s path at its present state, ``t_left`` before the sub-step ends.
 
@@ -545,7 +545,7 @@ def within_reach(x, reach, cand, ncand, pos, gconst, length, width):
     return k
 
 
-@njit(cache=True)
+@njit_uncounted
 def near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand):
     """Candidates (in ``cand``) for the grains within ``2 tol`` of its radius of grain ``g``.
 
@@ -557,7 +557,7 @@ def near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand):
     return x, rg, cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
 
 
-@njit(cache=True)
+@njit_uncounted
 def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
                   levels, z0, head, nxt, gclass, cand, moving, slot, nmov, traj_i, stamp, counts):
     """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
@@ -615,7 +615,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     return n_undone
 
 
-@njit(cache=True)
+@njit_uncounted
 def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo, counts):
     """Put moving grain ``m`` back to ``xm``, where it was ``t_m`` before the sub-step ends, and queue it to go on.
 
@@ -631,7 +631,7 @@ def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj
     return True
 
 
-@njit(cache=True)
+@njit_uncounted
 def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gconst, par, length, width, levels, z0,
                   head, nxt, cand, traj, traj_i, stamp):
     """Whether grain ``m`` at ``xm`` overlaps no grain but ``other``, nor the floor.
@@ -653,7 +653,7 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
     return code != _IMPACT and code != _FLOOR
 
 
-@njit(cache=True)
+@njit_uncounted
 def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
                 gclass, traj, traj_i, stamp, queue, qinfo, counts):
     """Grain ``i`` stands where it is, from ``t_hold`` before the end of the sub-step to the end.
@@ -850,7 +850,7 @@ def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand,
 
 
 # ------------------------------------------------------------------ bookkeeping
-@njit(cache=True)
+@njit_uncounted
 def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
     """Count a state transition and log it while the event log has room."""
     counts[N_COUNTS + 5 * st_from + st_to] += 1
@@ -876,7 +876,7 @@ def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
               x[2])
 
 
-@njit(cache=True)
+@njit_uncounted
 def set_moving(i, on, moving, slot, nmov):
     if on and slot[i] < 0:
         moving[nmov[0]] = i
@@ -890,7 +890,7 @@ def set_moving(i, on, moving, slot, nmov):
         nmov[0] -= 1
 
 
-@njit(cache=True)
+@njit_uncounted
 def mark_dirty(j, dirty, dirty_list, ndirty):
     """Queue REST grain ``j`` for a REST test at the next step."""
     if not dirty[j]:
@@ -899,14 +899,14 @@ def mark_dirty(j, dirty, dirty_list, ndirty):
         ndirty[0] += 1
 
 
-@njit(cache=True)
+@njit_uncounted
 def forget_tested_range(i, gconst):
     """The forcing of grain ``i`` changed: no turbulent factor is known to hold it."""
     gconst[i, G_F_LO] = math.inf
     gconst[i, G_F_HI] = -math.inf
 
 
-@njit(cache=True)
+@njit_uncounted
 def widen_tested_range(i, gconst, par):
     """Grain ``i`` passed the REST test at its current factor.
 
@@ -924,7 +924,7 @@ def widen_tested_range(i, gconst, par):
         gconst[i, G_F_HI] = max(gconst[i, G_F_HI], f)
 
 
-@njit(cache=True)
+@njit_uncounted
 def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
                     buf, length, width, r_max):
     """Flag for re-testing every REST grain that leans on grain ``i``."""
@@ -944,7 +944,7 @@ def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, 
                 break
 
 
-@njit(cache=True)
+@njit_uncounted
 def touching_carriers(i, x, cand, ncand, pos, gconst, state, also, length, width, ids, centres, rsum):
     """Grains touching grain ``i`` at ``x`` that may carry it: stationary ones, and those flagged in ``also``.
 
@@ -975,7 +975,7 @@ def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, id
                              ids, centres, rsum)
 
 
-@njit(cache=True)
+@njit_uncounted
 def stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum):
     """The supports of grain ``i`` (at ``x``) that still stand: ids, nearest-image centres, contact distances."""
     k = 0
@@ -993,7 +993,7 @@ def stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, 
     return k
 
 
-@njit(cache=True)
+@njit_uncounted
 def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     """Grain ``i`` rests on ``ids[:k]`` (the REST test passed at this step's factor)."""
     forget_tested_range(i, gconst)
@@ -1008,7 +1008,7 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
 
 
 # ------------------------------------------------------------------ state choice
-@njit(cache=True)
+@njit_uncounted
 def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
     """Inertia that multiplies the speed of grain ``i`` in state ``st``."""
     if st == ROLL1:
@@ -1160,7 +1160,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
     return new_state
 
 
-@njit(cache=True)
+@njit_uncounted
 def _feasible(v, nn, k, tol):
     for q in range(k):
         if v[0] * nn[q, 0] + v[1] * nn[q, 1] + v[2] * nn[q, 2] < -tol:
@@ -1224,7 +1224,7 @@ def project_out_of_contacts(v, x, ids, k, pos, length, width):
     return best
 
 
-@njit(cache=True)
+@njit_uncounted
 def restitution(st_number, par):
     """Coefficient of restitution at Stokes number ``st_number`` (0 at or below St_c)."""
     st_c = par[P_ST_C]
@@ -1235,27 +1235,38 @@ def restitution(st_number, par):
     return par[P_E_DRY] * (1.0 - st_c / st_number)
 
 
-@njit(cache=True)
+@njit_uncounted
 def stokes_number(vn, diameter, par):
     """``St = (rho_s / rho) v_n D / (9 nu)``."""
     return par[P_RHO_S] / par[P_RHO] * vn * diameter / (9.0 * par[P_NU])
 
 
 # ------------------------------------------------------------------ one grain, one sub-step
-@njit(cache=True)
-def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
-                         events, nev):
-    """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
-
-    Returns whether it had such a contact (its state is then new).
-    """
+@njit_uncounted
+def rolls_on_moving(i, state, contacts):
+    """Whether grain ``i`` rolls on a contact that has started moving (:func:`drop_moving_contacts`)."""
     st = state[i]
     if st != ROLL1 and st != ROLL2:
         return False
     ca = contacts[i, 0]
     cb = contacts[i, 1]
-    if not ((ca >= 0 and not is_stationary(state[ca])) or (cb >= 0 and not is_stationary(state[cb]))):
+    return (ca >= 0 and not is_stationary(state[ca])) or (cb >= 0 and not is_stationary(state[cb]))
+
+
+@njit(cache=True)
+def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
+                         events, nev):
+    """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
+
+    Returns whether it had such a contact (its state is then new).  The test
+    comes first (:func:`rolls_on_moving`, cheap to call): callers in the hot
+    loop ask it before calling this.
+    """
+    if not rolls_on_moving(i, state, contacts):
         return False
+    st = state[i]
+    ca = contacts[i, 0]
+    cb = contacts[i, 1]
     x = (pos[i, 0], pos[i, 1], pos[i, 2])
     v = (vel[i, 0], vel[i, 1], vel[i, 2])
     m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
@@ -1291,8 +1302,9 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         if t_left <= 0.0:
             traj[i, T_REM] = 0.0
             return OK
-        if drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
-                                counts, events, nev):
+        if rolls_on_moving(i, state, contacts) and drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports,
+                                                                        gconst, par, length, width, ids, counts,
+                                                                        events, nev):
             continue
         ca = contacts[i, 0]
         cb = contacts[i, 1]
@@ -1584,7 +1596,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
 
 
 # ------------------------------------------------------------------ forcing
-@njit(cache=True)
+@njit_uncounted
 def turbulence_at(t, fluct, par):
     """Normalised fluctuation ``f`` at time ``t`` from the record on its grid.
 
@@ -1609,7 +1621,7 @@ def turbulence_at(t, fluct, par):
     return (1.0 - w) * fluct[k] + w * fluct[k + 1]
 
 
-@njit(cache=True)
+@njit_uncounted
 def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty):
     """Set ``1 + A f(t - x / Uc)`` on every exposed grain; queue resting grains it may move.
 
@@ -1714,7 +1726,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     return queued
 
 
-@njit(cache=True)
+@njit_uncounted
 def _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt, cand, ids, centres, rsum, forces):
     """Number of carriers of slow grain ``i`` if they hold it at rest, else 0."""
     r = gconst[i, G_R]
@@ -1828,7 +1840,7 @@ def static_thresholds(grains, pos, state, supports, gconst, par, length, width, 
         gconst[i, G_FACTOR] = saved
 
 
-@njit(cache=True)
+@njit_uncounted
 def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
     """Part of velocity change ``d`` that grain ``g``'s constraints allow (tangent to its supports)."""
     if st == ROLL1:
@@ -1844,7 +1856,7 @@ def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
     return d
 
 
-@njit(cache=True)
+@njit_uncounted
 def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, cand,
                           moving, nmov, pi, pj, pn, pk, plam, counts):
     """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
@@ -1917,7 +1929,7 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     counts[C_PRESSED] += m_pairs
 
 
-@njit(cache=True)
+@njit_uncounted
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
     worst = 0.0
@@ -2034,8 +2046,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 traj[g, T_REM] = h
                 if paths:
                     # the path each grain is seen on starts from its motion on stationary contacts
-                    drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
-                                         width, ids, counts, events, nev)
+                    if rolls_on_moving(g, state, contacts):
+                        drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
+                                             width, ids, counts, events, nev)
                     start_path(g, h, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
