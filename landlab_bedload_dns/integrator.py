@@ -54,7 +54,7 @@ from .contacts import (
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
-from .unmanaged import borrowed, hold, njit_uncounted
+from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
     P_AMP,
     P_CD,
@@ -968,7 +968,7 @@ def touching_carriers(i, x, cand, ncand, pos, gconst, state, also, length, width
     return k
 
 
-@njit(cache=True)
+@njit_counted
 def stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum):
     """Stationary (REST or FIXED) grains touching grain ``i`` at ``x``."""
     return touching_carriers(i, x, cand, ncand, pos, gconst, state, np.zeros(0, dtype=np.bool_), length, width,
@@ -1020,7 +1020,7 @@ def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
     return translational_mass(i, gconst)
 
 
-@njit(cache=True)
+@njit_counted
 def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts, vel, supports, par,
                          length, width, h):
     """Set the state, contacts and velocity of moving grain ``i`` touching ``ids[:k]``.
@@ -1168,7 +1168,7 @@ def _feasible(v, nn, k, tol):
     return True
 
 
-@njit(cache=True)
+@njit_counted
 def project_out_of_contacts(v, x, ids, k, pos, length, width):
     """The velocity nearest to ``v`` that enters none of the contacts ``ids[:k]``.
 
@@ -1253,7 +1253,7 @@ def rolls_on_moving(i, state, contacts):
     return (ca >= 0 and not is_stationary(state[ca])) or (cb >= 0 and not is_stationary(state[cb]))
 
 
-@njit(cache=True)
+@njit_uncounted
 def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
                          events, nev):
     """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
@@ -1281,7 +1281,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
     return True
 
 
-@njit(cache=True)
+@njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
                   margin, traj, traj_i, stamp, queue, qinfo):
@@ -1422,7 +1422,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
     return OK
 
 
-@njit(cache=True)
+@njit_uncounted
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
                    head, nxt, gclass, margin, traj, traj_i, stamp, queue, qinfo):

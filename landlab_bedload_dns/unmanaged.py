@@ -38,6 +38,14 @@ Examples
 """
 
 
+njit_counted = njit(cache=True, _nrt=True)
+"""Decorator: ``njit(cache=True)`` with reference counting even when called from an uncounted function.
+
+For the helpers that create arrays: without it they would inherit the
+setting of an :data:`njit_uncounted` caller and fail to compile.
+"""
+
+
 @intrinsic
 def borrowed(typingctx, arr):
     """A view of ``arr`` (same data, shape, strides) without a reference count.
