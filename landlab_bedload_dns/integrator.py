@@ -177,7 +177,7 @@ def force_on(i, x, v, gconst, par):
         fx += dx
         fy += dy
         fz += dz
-        if par[P_FLUID_ACC] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW:
+        if par[P_FLUID_ACC] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW and gconst[i, G_DFACTOR] != 0.0:
             # (1 + C_m) rho V dU/dt at the centre, dU/dt = U0 S d(1 + A f)/dt
             u_c = profile_velocity(x[2], 1, 0.0, par[P_USTAR], par[P_ZD], par[P_Z0]) * \
                 shelter_at(x[2], gconst[i], G_SHEL, int(gconst[i, G_NSHEL]))
