@@ -1929,6 +1929,52 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     counts[C_PRESSED] += m_pairs
 
 
+@njit_counted
+def order_downstream_first(work, n_work, moving, nm, slot, listed, pos):
+    """Write the ``nm`` moving grains into ``work``, the one farthest downstream (largest x) first.
+
+    ``work[:n_work]`` holds the order of the last sub-step: the grains still
+    moving keep it and new ones follow, then an insertion sort restores the
+    order, which changes little from one sub-step to the next (ties keep the
+    earlier order).  Many new grains (a run's first sub-step) are sorted in
+    one go instead.  Returns ``nm``.
+    """
+    m = 0
+    for q in range(n_work):
+        g = work[q]
+        if slot[g] >= 0 and not listed[g]:
+            listed[g] = True
+            work[m] = g
+            m += 1
+    kept = m
+    for q in range(nm):
+        g = moving[q]
+        if not listed[g]:
+            listed[g] = True
+            work[m] = g
+            m += 1
+    for q in range(m):
+        listed[work[q]] = False
+    if m - kept > 16 + m // 16:
+        keys = np.empty(m)
+        for q in range(m):
+            keys[q] = -pos[work[q], 0]
+        order = np.argsort(keys, kind="mergesort")
+        copy = work[:m].copy()
+        for q in range(m):
+            work[q] = copy[order[q]]
+        return m
+    for q in range(1, m):
+        g = work[q]
+        x = pos[g, 0]
+        k = q - 1
+        while k >= 0 and pos[work[k], 0] < x:
+            work[k + 1] = work[k]
+            k -= 1
+        work[k + 1] = g
+    return m
+
+
 @njit_uncounted
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
@@ -1982,19 +2028,20 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(2, dtype=np.int64))
-    own_f = (np.empty(n), np.empty(max_pairs), np.empty(MAX_SUPPORTS))
+    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)))
     own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
-    own_b = np.zeros(n, dtype=np.bool_)
+    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7])
-    keys, pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2])
+    pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1])
     pair_n, pair_k, centres, traj, start = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
-    slow = borrowed(own_b)
+    slow, listed = borrowed(own_b[0]), borrowed(own_b[1])
+    n_work = 0
     stamp = 0 if paths else -1
     margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
     area = length * width
@@ -2042,7 +2089,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             # after it has gone its way
             for q in range(nm):
                 g = moving[q]
-                keys[q] = -pos[g, 0]
                 traj[g, T_REM] = h
                 if paths:
                     # the path each grain is seen on starts from its motion on stationary contacts
@@ -2056,9 +2102,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     start_i[g, 0] = state[g]
                     start_i[g, 1] = contacts[g, 0]
                     start_i[g, 2] = contacts[g, 1]
-            order = np.argsort(keys[:nm])
-            for q in range(nm):
-                work[q] = moving[order[q]]
+            n_work = order_downstream_first(work, n_work, moving, nm, slot, listed, pos)
             n_queued = 0
             q = 0
             while q < nm or n_queued < qinfo[0]:
