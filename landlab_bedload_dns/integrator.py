@@ -1258,9 +1258,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
                          events, nev):
     """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
 
-    Returns whether it had such a contact (its state is then new).  The test
-    comes first (:func:`rolls_on_moving`, cheap to call): callers in the hot
-    loop ask it before calling this.
+    Returns whether it had such a contact (its state is then new).
     """
     if not rolls_on_moving(i, state, contacts):
         return False
@@ -1302,9 +1300,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         if t_left <= 0.0:
             traj[i, T_REM] = 0.0
             return OK
-        if rolls_on_moving(i, state, contacts) and drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports,
-                                                                        gconst, par, length, width, ids, counts,
-                                                                        events, nev):
+        if drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
+                                counts, events, nev):
             continue
         ca = contacts[i, 0]
         cb = contacts[i, 1]
@@ -2092,9 +2089,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 traj[g, T_REM] = h
                 if paths:
                     # the path each grain is seen on starts from its motion on stationary contacts
-                    if rolls_on_moving(g, state, contacts):
-                        drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
-                                             width, ids, counts, events, nev)
+                    drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
+                                         width, ids, counts, events, nev)
                     start_path(g, h, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
