@@ -67,6 +67,7 @@ from .options import (
     P_E_CONST,
     P_E_DRY,
     P_ETA_S,
+    P_FC_EPOCH,
     P_FL_DT,
     P_FL_ORIGIN,
     P_FL_T0,
@@ -104,7 +105,14 @@ from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 # and its sheltering terms.
 (G_R, G_VOL, G_MASS, G_MADD, G_INERT, G_EXPOSED, G_FACTOR, G_F_LO, G_F_HI, G_DFACTOR, G_SX, G_SY, G_SZ, G_NSHEL,
  G_SHEL) = range(15)
-N_GCONST = G_SHEL + 3 * SHELTER_TERMS
+# the last non-contact force computed for the grain (:func:`force_on`): the epoch of
+# run_steps it belongs to, what it depends on that changes within a run (position,
+# velocity, turbulent factor and its rate, exposure), and the force
+G_FC_EPOCH = G_SHEL + 3 * SHELTER_TERMS
+G_FC_KEY = G_FC_EPOCH + 1
+_FC_KEYS = 9
+G_FC_F = G_FC_KEY + _FC_KEYS
+N_GCONST = G_FC_F + 3
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
@@ -165,7 +173,35 @@ def is_stationary(s):
 # ------------------------------------------------------------------ forces
 @njit_uncounted
 def force_on(i, x, v, gconst, par):
-    """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight, and drag if exposed."""
+    """Non-contact force on grain ``i`` at ``x`` moving at ``v``: weight, and drag if exposed.
+
+    Within :func:`run_steps` the last force of each grain is kept with what it
+    depends on: asked again for the same state (the end of one trial step is
+    the start of the next; a rolling grain's normal force needs the force its
+    integrator already took), it is returned without new drag integrals.
+    """
+    epoch = par[P_FC_EPOCH]
+    if epoch > 0.0:
+        if (gconst[i, G_FC_EPOCH] == epoch and gconst[i, G_FC_KEY] == x[0] and gconst[i, G_FC_KEY + 1] == x[1]
+                and gconst[i, G_FC_KEY + 2] == x[2] and gconst[i, G_FC_KEY + 3] == v[0]
+                and gconst[i, G_FC_KEY + 4] == v[1] and gconst[i, G_FC_KEY + 5] == v[2]
+                and gconst[i, G_FC_KEY + 6] == gconst[i, G_FACTOR] and gconst[i, G_FC_KEY + 7] == gconst[i, G_DFACTOR]
+                and gconst[i, G_FC_KEY + 8] == gconst[i, G_EXPOSED]):
+            return (gconst[i, G_FC_F], gconst[i, G_FC_F + 1], gconst[i, G_FC_F + 2])
+        f = _force_on(i, x, v, gconst, par)
+        gconst[i, G_FC_EPOCH] = epoch
+        gconst[i, G_FC_KEY], gconst[i, G_FC_KEY + 1], gconst[i, G_FC_KEY + 2] = x
+        gconst[i, G_FC_KEY + 3], gconst[i, G_FC_KEY + 4], gconst[i, G_FC_KEY + 5] = v
+        gconst[i, G_FC_KEY + 6] = gconst[i, G_FACTOR]
+        gconst[i, G_FC_KEY + 7] = gconst[i, G_DFACTOR]
+        gconst[i, G_FC_KEY + 8] = gconst[i, G_EXPOSED]
+        gconst[i, G_FC_F], gconst[i, G_FC_F + 1], gconst[i, G_FC_F + 2] = f
+        return f
+    return _force_on(i, x, v, gconst, par)
+
+
+@njit_uncounted
+def _force_on(i, x, v, gconst, par):
     vol = gconst[i, G_VOL]
     w = (par[P_RHO_S] - par[P_RHO]) * vol
     fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
@@ -2015,6 +2051,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         borrowed(dirty), borrowed(dirty_list), borrowed(ndirty)
     counts, fdiag, events, nev, series, fraction = borrowed(counts), borrowed(fdiag), borrowed(events), \
         borrowed(nev), borrowed(series), borrowed(fraction)
+    # a new epoch of the force cache (par and gconst may have changed since the last call)
+    par[P_FC_EPOCH] = abs(par[P_FC_EPOCH]) + 1.0
     n = pos.shape[0]
     max_pairs = 8 * n
     # the paths of this sub-step: a row per grain (its present stretch), then the
@@ -2058,6 +2096,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     continue
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
                                                      nxt, buf, r_max, gconst[i], G_SHEL)
+                gconst[i, G_FC_EPOCH] = 0.0         # its kept force had the old sheltering
                 gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
         if par[P_RETEST_ALL] > 0.0:         # the skip of unchanged resting grains switched off
             for i in range(pos.shape[0]):
@@ -2069,6 +2108,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
             hold((own_i, own_f, own_2, own_2i, own_b))
+            par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
         for sub_i in range(n_sub):
@@ -2117,6 +2157,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      queue, qinfo)
                 if code != OK:
                     hold((own_i, own_f, own_2, own_2i, own_b))
+                    par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
@@ -2145,4 +2186,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 3] = n_fast
         series[step, 4] = v_fast
     hold((own_i, own_f, own_2, own_2i, own_b))
+    par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
     return OK, n_steps, -1

@@ -41,7 +41,9 @@ P_RETEST_ALL = 34
 # grid index of the first value the Patch keeps of its turbulence record (it drops what is behind)
 P_FL_ORIGIN = 35
 P_PATHS = 36
-N_PARAMS = 37
+# the kernel's force-cache epoch: positive while run_steps runs, negative (cache off) outside it
+P_FC_EPOCH = 37
+N_PARAMS = 38
 
 
 @dataclasses.dataclass(frozen=True)
