@@ -1329,6 +1329,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
     t_left = t_left0
     stalls = 0
     ncand = 0
+    met_1 = -1              # the moving grains it met at its last two events (-1: none)
+    met_2 = -1
     for _ in range(_MAX_EVENTS):
         st = state[i]
         if st != FREE and st != ROLL1 and st != ROLL2:
@@ -1408,12 +1410,15 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             break
         partner_moving = code == _IMPACT and (state[partner] == FREE or state[partner] == ROLL1
                                               or state[partner] == ROLL2)
-        if partner_moving and stalls > 1:
-            # pressed against a moving grain with no room to move: the model has no
-            # contact force between moving grains, so the grain waits out the rest of
-            # the sub-step rather than exchanging impulses without end
+        if partner_moving and (stalls > 1 or partner == met_1 or partner == met_2):
+            # pressed against moving grains with no room to move (it stalls, or meets
+            # one of the last two again straight after their exchange): the model has
+            # no contact force between moving grains, so the grain waits out the rest
+            # of the sub-step rather than exchanging impulses without end
             counts[C_WAITED] += 1
             break
+        met_2 = met_1
+        met_1 = partner if partner_moving else -1
         if code == _IMPACT and stalls > 0 and not partner_moving:
             # no room to move with this velocity: the grain stops among the grains it
             # touches and starts again from rest, if the REST test lets it; a second
@@ -1481,7 +1486,11 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         mm = effective_mass(m, state[m], xm, contacts[m, 0], contacts[m, 1], pos, gconst, par, length, width)
         pn_i = allowed_motion(i, st, x, n, pos, contacts, gconst, length, width)
         pn_m = allowed_motion(m, state[m], xm, n, pos, contacts, gconst, length, width)
-        w = dot(pn_i, n) / mi + dot(pn_m, n) / mm
+        # a partner that holds still for the rest of the sub-step (pressed where it
+        # stands) does not give way: grain i meets it as it would a resting grain,
+        # and it keeps the velocity it goes on with in the next sub-step
+        m_holds = on_path(m, state, traj_i, stamp) and traj[m, T_STATIC] > 0.0
+        w = dot(pn_i, n) / mi + (0.0 if m_holds else dot(pn_m, n) / mm)
         # the pair's Stokes number takes the harmonic mean diameter: symmetric in i and m
         d_pair = 4.0 * gconst[i, G_R] * gconst[m, G_R] / (gconst[i, G_R] + gconst[m, G_R])
         e = restitution(stokes_number(max(vn, 0.0), d_pair, par), par)
@@ -1490,21 +1499,22 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # within the rest of the sub-step
         a_i = scale(1.0 / mi, allowed_motion(i, st, x, force_on(i, x, v, gconst, par), pos, contacts, gconst, length,
                                              width))
-        a_m = scale(1.0 / mm, allowed_motion(m, state[m], xm, force_on(m, xm, vm, gconst, par), pos, contacts, gconst,
-                                             length, width))
+        a_m = (0.0, 0.0, 0.0) if m_holds else \
+            scale(1.0 / mm, allowed_motion(m, state[m], xm, force_on(m, xm, vm, gconst, par), pos, contacts, gconst,
+                                           length, width))
         closing = -dot(sub(a_i, a_m), n) * t_left
         v_sep = max(e * max(vn, 0.0), closing, 0.0)
-        if vn + v_sep <= 0.0 or w <= 1e-300:
+        if vn + v_sep <= 1e-3 * v_sep or w <= 1e-300:
+            # already separating (to within 0.1 % of the rate asked): nothing to exchange
             counts[C_SEPARATING] += 1
             return False
         j_imp = (vn + v_sep) / w
         vi_new = add_scaled(v, j_imp / mi, pn_i)
-        vm_new = add_scaled(vm, -j_imp / mm, pn_m)
+        vm_new = (vel[m, 0], vel[m, 1], vel[m, 2]) if m_holds else add_scaled(vm, -j_imp / mm, pn_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
-        m_holds = on_path(m, state, traj_i, stamp) and traj[m, T_STATIC] > 0.0
         m_hold_from = traj[m, T_LEFT]
         if on_path(m, state, traj_i, stamp) and not m_holds:
             if m_left < t_m:
@@ -1524,7 +1534,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # rolling grains keep their constraints: drop velocity into their supports
         for g in (i, m):
             sg = state[g]
-            if sg == ROLL1 or sg == ROLL2:
+            if (sg == ROLL1 or sg == ROLL2) and not (g == m and m_holds):
                 xg = (pos[g, 0], pos[g, 1], pos[g, 2])
                 vg = (vel[g, 0], vel[g, 1], vel[g, 2])
                 mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
