@@ -595,7 +595,7 @@ def near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand):
 
 @njit_uncounted
 def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                  levels, z0, head, nxt, gclass, cand, moving, slot, nmov, traj_i, stamp, counts):
+                  levels, z0, head, nxt, gclass, cand, check, moving, slot, nmov, traj_i, stamp, counts):
     """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
 
     Moving grains meet each other on their paths (:func:`path_point`), but a
@@ -605,16 +605,28 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     The grain (or, if it is already back, the other, if that one moved) is put
     back where and as it was at the start of the sub-step (``start``,
     ``start_i``), until none overlaps: all back is the start, free of
-    overlaps.  Returns the number of grains put back.
+    overlaps.  A round tests the grains put back in the round before (only
+    they have moved since), the first one every grain that met another;
+    ``check`` (two halves of at least ``n`` entries) holds those lists.
+    Returns the number of grains put back.
     """
     n_undone = 0
     tol = 10.0 * _OVERLAP_EPS
+    half = check.shape[0] // 2
+    cur = 0
+    n_cur = 0
+    for q in range(n_movers):
+        g = movers[q]
+        if traj_i[g, TI_TOUCHED] == stamp:
+            check[n_cur] = g
+            n_cur += 1
     for _round in range(n_movers + 1):
-        changed = False
-        for q in range(n_movers):
-            g = movers[q]
-            if traj_i[g, TI_TOUCHED] != stamp:
-                continue
+        if n_cur == 0:
+            break
+        nxt_off = half - cur
+        n_next = 0
+        for q in range(n_cur):
+            g = check[cur + q]
             x, rg, nc = near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand)
             for c in range(nc):
                 j = cand[c]
@@ -639,15 +651,16 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
                 for a in range(supports.shape[1]):
                     supports[k, a] = -1
                 set_moving(k, True, moving, slot, nmov)
-                traj_i[k, TI_STATE] = -1        # back at its start
+                traj_i[k, TI_STATE] = -1        # back at its start (so never put back twice)
                 traj_i[k, TI_TOUCHED] = stamp
                 counts[C_UNDONE] += 1
                 n_undone += 1
-                changed = True
+                check[nxt_off + n_next] = k
+                n_next += 1
                 if k == g:
                     break
-        if not changed:
-            break
+        cur = nxt_off
+        n_cur = n_next
     return n_undone
 
 
@@ -2072,15 +2085,16 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     # work arrays, held to the end (``hold``) and used through borrowed views
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
-             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(2, dtype=np.int64))
+             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(2, dtype=np.int64),
+             np.empty(2 * n, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)))
     own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
     own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
-    pair_i, pair_j, ids, queue, qinfo = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
-        borrowed(own_i[6]), borrowed(own_i[7])
+    pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
+        borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
     pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1])
     pair_n, pair_k, centres, traj, start = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4])
@@ -2171,7 +2185,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                              levels, z0, head, nxt, gclass, cand, moving, slot, nmov, traj_i, stamp, counts)
+                              levels, z0, head, nxt, gclass, cand, check, moving, slot, nmov, traj_i, stamp, counts)
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)
