@@ -28,7 +28,8 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "d50", "seed", "dt", "spinup", "duration", "datum_offset", "ks_over_d50", "shelter", "shelter_eta",
           "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
-          "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps"]
+          "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
+          "impact_friction"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -36,7 +37,8 @@ def run_one(args, shields, amplitude, turbulence):
     bed = GrainBed.deposit(length=args.length * d50, width=args.width * d50, d50=d50, sigma_phi=args.sigma_phi,
                            layers=args.layers, seed=args.seed)
     opts = dict(datum_offset=args.datum_offset, ks_over_d50=args.ks, shelter=not args.no_shelter,
-                shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts)
+                shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts,
+                impact_friction=args.impact_friction)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -59,7 +61,8 @@ def run_one(args, shields, amplitude, turbulence):
             "pocket_p84_d50": float(pockets["p84"][near]), "wall_s": wall,
             "grain_substeps": res.diagnostics["grain_substeps"], "stick_moving": res.diagnostics["stick_moving"],
             "visible_grain_velocity": res.visible_grain_velocity, "settled": res.diagnostics["settled"],
-            "moving_contacts": args.moving_contacts, "waited_substeps": res.diagnostics["waited_substeps"]}
+            "moving_contacts": args.moving_contacts, "waited_substeps": res.diagnostics["waited_substeps"],
+            "impact_friction": args.impact_friction}
 
 
 def main(argv=None):
@@ -85,6 +88,8 @@ def main(argv=None):
     p.add_argument("--shelter-decay", type=float, default=2.0)
     p.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                    help="how moving grains meet within a sub-step (PhysicsOptions.moving_contacts)")
+    p.add_argument("--impact-friction", type=float, default=0.0,
+                   help="PhysicsOptions.impact_friction (0: the paper's frictionless rebound)")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")

@@ -13,7 +13,9 @@ and ``drag_evaluation="centre"`` so that both codes apply the same fluid force (
 with sheltering, added mass and drag integrated over the exposed height, is shown too).  Contacts
 differ by construction: the package's rigid grains with event-located impacts and the Stokes-number
 restitution rule; YADE's soft spheres (ViscElMat, restitution 0.5, friction tan = 0.5, contact time
-5e-4 s, step 2.5e-5 s).
+5e-4 s, step 2.5e-5 s).  The same-force run is repeated with the package's Coulomb friction at
+impacts at YADE's coefficient (``impact_friction=0.5``; the package's default is the paper's
+frictionless rebound).
 """
 
 import argparse
@@ -35,6 +37,7 @@ from _results import write_rows
 
 HERE = pathlib.Path(__file__).resolve().parent
 SAME_FORCE = {"shelter": False, "added_mass_coefficient": 0.0, "drag_evaluation": "centre"}
+FRICTION = 0.5      # YADE's tan(friction angle)
 
 
 def run_ours(bed, shields, spinup, window, **options):
@@ -85,21 +88,26 @@ def main(argv=None):
     print(f"{bed.n_grains} uniform 5 mm grains ({int(bed.fixed.sum())} fixed), {spinup} s spin-up, {window} s window")
     print()
     print("| tau* | q* YADE | q* package (same fluid force) | q* package (default model) | ratio package / YADE | "
-          "wall s per simulated s: YADE | package | YADE / package |")
-    print("|---|---|---|---|---|---|---|---|")
+          "wall s per simulated s: YADE | package | YADE / package | q* package (same force, impact friction "
+          f"{FRICTION}) | ratio / YADE | wall s per simulated s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for ts in stages:
             qy, sey, wy, info = run_yade(bed, ts, spinup, window, pathlib.Path(tmp))
             qo, seo, wo = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts, **SAME_FORCE)
             qd, sed, _ = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts)
+            qf, sef, wf = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts,
+                                   impact_friction=FRICTION, **SAME_FORCE)
             sim = spinup + window
             row = {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
                    "q_star_same_force_se": seo, "q_star_default": qd, "q_star_default_se": sed,
                    "wall_per_sim_yade": wy / sim, "wall_per_sim_package": wo / sim, "speed_ratio": wy / wo,
-                   "yade_steps": info["steps"], "yade_dt": info["dt"]}
+                   "yade_steps": info["steps"], "yade_dt": info["dt"], "q_star_friction": qf,
+                   "q_star_friction_se": sef, "wall_per_sim_friction": wf / sim}
             rows.append(row)
             print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
-                  f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} |", flush=True)
+                  f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} | {qf:.4g} +- {sef:.2g} | {qf / qy:.2f} | "
+                  f"{wf / sim:.3g} |", flush=True)
     if not args.quick:
         write_rows("yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths", rows)
 

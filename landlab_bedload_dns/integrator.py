@@ -79,6 +79,7 @@ from .options import (
     P_INV_UC,
     P_MAX_SUBSTEPS,
     P_MODE,
+    P_MU_IMPACT,
     P_NU,
     P_PATHS,
     P_REACH,
@@ -1290,6 +1291,18 @@ def stokes_number(vn, diameter, par):
     return par[P_RHO_S] / par[P_RHO] * vn * diameter / (9.0 * par[P_NU])
 
 
+@njit_uncounted
+def friction_impulse(slip, w_slip, mu, j_normal):
+    """Tangential impulse of an impact: what stops a contact slipping at speed ``slip``, at most ``mu j_normal``.
+
+    ``w_slip`` is the change of slip speed per unit impulse (the inverse
+    masses and spin inertias of the grains that answer it).
+    """
+    if mu <= 0.0 or slip <= 0.0 or w_slip <= 0.0:
+        return 0.0
+    return min(slip / w_slip, mu * j_normal)
+
+
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit_uncounted
 def rolls_on_moving(i, state, contacts):
@@ -1524,6 +1537,22 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         j_imp = (vn + v_sep) / w
         vi_new = add_scaled(v, j_imp / mi, pn_i)
         vm_new = (vel[m, 0], vel[m, 1], vel[m, 2]) if m_holds else add_scaled(vm, -j_imp / mm, pn_m)
+        if par[P_MU_IMPACT] > 0.0:
+            # Coulomb friction: equal and opposite along the contact's slip, on the allowed motions
+            u = sub(vi_new, (0.0, 0.0, 0.0) if m_holds else vm_new)
+            u_t = sub(u, scale(dot(u, n), n))
+            slip = norm(u_t)
+            if slip > 0.0:
+                t_hat = scale(1.0 / slip, u_t)
+                pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
+                pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
+                w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT]
+                if not m_holds:
+                    w_t += dot(pt_m, t_hat) / mm + 1.0 / gconst[m, G_INERT]
+                j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
+                vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
+                if not m_holds:
+                    vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
@@ -1578,6 +1607,14 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     if e > 0.0:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
+        if par[P_MU_IMPACT] > 0.0:
+            m_t = translational_mass(i, gconst)
+            u_t = sub(v, scale(dot(v, n), n))
+            slip = norm(u_t)
+            j_t = friction_impulse(slip, 1.0 / m_t + 1.0 / gconst[i, G_INERT], par[P_MU_IMPACT],
+                                   m_t * (1.0 + e) * vn)
+            if j_t > 0.0:
+                v = add_scaled(v, -j_t / (m_t * slip), u_t)
     k = 0
     for c in (ca, cb):
         if c >= 0:

@@ -43,7 +43,8 @@ P_FL_ORIGIN = 35
 P_PATHS = 36
 # the kernel's force-cache epoch: positive while run_steps runs, negative (cache off) outside it
 P_FC_EPOCH = 37
-N_PARAMS = 38
+P_MU_IMPACT = 38
+N_PARAMS = 39
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +103,13 @@ class PhysicsOptions:
     restitution_dry, restitution_constant : float
     critical_stokes : float
         ``St_c``: no rebound at or below it.
+    impact_friction : float
+        Coulomb coefficient ``mu`` of the tangential impulse at an impact (a
+        rebound off a stationary grain, or any impact between moving grains):
+        the impulse that stops the contact slipping (the grains' spins taken
+        as free, ``I = 2/5 m r**2``), at most ``mu`` times the normal impulse.
+        0 (default): the paper's frictionless rebound; 0.5: the friction of
+        the YADE comparison (benchmarks/README.md) [option].
     substep_fraction : float
         ``c``: a grain moves at most ``c D_min`` per sub-step.
     max_substeps : int
@@ -147,6 +155,7 @@ class PhysicsOptions:
     restitution_dry: float = 0.8
     restitution_constant: float = 0.5
     critical_stokes: float = 105.0
+    impact_friction: float = 0.0
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
@@ -189,6 +198,7 @@ class PhysicsOptions:
             if e > 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {e!r}")
         non_negative("critical_stokes", self.critical_stokes)
+        non_negative("impact_friction", self.impact_friction)
         c = positive("substep_fraction", self.substep_fraction)
         if c > 0.5:
             raise ValueError(f"substep_fraction must be at most 0.5, got {c!r}")
@@ -226,6 +236,7 @@ class PhysicsOptions:
         a[P_REST_MODEL] = RESTITUTION_MODELS[self.restitution]
         a[P_E_DRY], a[P_E_CONST] = self.restitution_dry, self.restitution_constant
         a[P_ST_C] = self.critical_stokes
+        a[P_MU_IMPACT] = self.impact_friction
         a[P_SUBSTEP] = self.substep_fraction
         a[P_UX] = self.uniform_flow
         a[P_MAX_SUBSTEPS] = self.max_substeps

@@ -169,6 +169,75 @@ def test_head_on_collision_conserves_momentum(moving_contacts):
     assert rel == pytest.approx(e * 0.5, rel=1e-9)
 
 
+def oblique_impact(v0, x0, centre, r_sum):
+    """Unit normal at first contact of a straight path ``x0 + v0 t`` with a sphere of radius ``r_sum``."""
+    d = x0 - centre
+    a, b, c = v0 @ v0, 2 * v0 @ d, d @ d - r_sum**2
+    t = (-b - np.sqrt(b * b - 4 * a * c)) / (2 * a)
+    return (x0 + v0 * t - centre) / r_sum
+
+
+def expected_friction_rebound(v0, n, d, mu):
+    """Velocity after rebound off a fixed sphere: restitution along ``n``, then Coulomb friction on the slip.
+
+    Free spin, ``I = 2/5 m r**2``; translational inertia with added mass ``m (1 + 0.5 rho / rho_s)``.
+    """
+    vn = -v0 @ n
+    e = 0.8 * (1 - 105 / stokes(vn, d))
+    v = v0 + (1 + e) * vn * n
+    u_t = v - (v @ n) * n
+    slip = np.linalg.norm(u_t)
+    m_t = 1 + 0.5 * RHO / RHO_S         # per unit grain mass
+    dv = min(slip / (1 + m_t / 0.4), mu * (1 + e) * vn)
+    return v - dv * u_t / slip
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.1, 0.5])    # none, Coulomb-limited, slip stopped
+def test_oblique_rebound_off_a_fixed_sphere_with_impact_friction(mu):
+    d = 0.005
+    centre = np.array([0.05, 0.05, 0.0025])
+    x0 = centre + np.array([-0.00374, 0.0, 0.01193])      # meets it 44 deg off the line of centres
+    v0 = np.array([0.2, 0.0, -0.3])
+    bed = GrainBed.from_arrays([centre, x0], [d, d], [True, False], 0.1, 0.1)
+    bed.velocities[1] = v0
+    res = Patch(bed, drag=False, g=0.0, dt=1e-4, impact_friction=mu).run(duration=0.05)
+    assert res.diagnostics["rebound_stationary"] == 1
+    n = oblique_impact(v0, x0, centre, d)
+    expected = expected_friction_rebound(v0, n, d, mu)
+    np.testing.assert_allclose(res.bed.velocities[1], expected, rtol=0, atol=1e-9 * np.linalg.norm(v0))
+    if mu == 0.1:       # the Coulomb bound acts, not the stop of the slip
+        assert np.linalg.norm(expected - expected_friction_rebound(v0, n, d, 1.0)) > 1e-3
+
+
+def test_oblique_collision_of_free_grains_with_impact_friction_conserves_momentum():
+    d1, d2 = 0.005, 0.008
+    bed = GrainBed.from_arrays([[0.03, 0.05, 0.05], [0.05, 0.052, 0.05]], [d1, d2], [False, False], 0.1, 0.1)
+    bed.velocities[0] = [0.4, 0.0, 0.0]
+    bed.velocities[1] = [-0.2, 0.0, 0.0]
+    mass = (RHO_S + 0.5 * RHO) * np.pi / 6 * np.array([d1, d2]) ** 3
+    inert = 0.4 * RHO_S * np.pi / 6 * np.array([d1, d2]) ** 3         # I / r**2
+    p0 = mass @ bed.velocities
+    res = Patch(bed, drag=False, g=0.0, dt=1e-4, impact_friction=0.5).run(duration=0.05)
+    assert res.diagnostics["rebound_moving"] == 1
+    v = res.bed.velocities
+    np.testing.assert_allclose(mass @ v, p0, rtol=0, atol=1e-12 * np.abs(p0).max())
+    # the relative velocity at contact, from the straight-line geometry: normal part by restitution,
+    # tangential part reduced by the impulse that stops the slip or by mu times the normal impulse
+    u0 = bed.velocities[0] - bed.velocities[1]
+    n = -oblique_impact(u0, bed.positions[0] - bed.positions[1], np.zeros(3), 0.5 * (d1 + d2))
+    vn = u0 @ n
+    e = 0.8 * (1 - 105 / stokes(vn, 2 * d1 * d2 / (d1 + d2)))
+    m_red = 1 / (1 / mass[0] + 1 / mass[1])
+    j_n = (1 + e) * vn * m_red
+    u_t = u0 - vn * n
+    slip = np.linalg.norm(u_t)
+    j_t = min(slip / ((1 / mass).sum() + (1 / inert).sum()), 0.5 * j_n)
+    u1 = v[0] - v[1]
+    assert u1 @ n == pytest.approx(-e * vn, rel=1e-9)
+    np.testing.assert_allclose(u1 - (u1 @ n) * n, u_t * (1 - j_t * (1 / mass).sum() / slip), rtol=0,
+                               atol=1e-9 * slip)
+
+
 def test_deposited_bed_stays_at_rest_without_flow():
     bed = GrainBed.deposit(length=0.1, width=0.05, d50=0.005, sigma_phi=0.5, layers=2, seed=5)
     patch = Patch(bed, dt=1e-3)
