@@ -92,7 +92,9 @@ def _attr_value(value):
 
 # ------------------------------------------------------------------ checkpoints
 CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
-CHECKPOINT_VERSION = 1
+# 2 (2026-12-15): the kernels' parameter and per-grain tables grew (force cache, impact friction);
+# a version-1 file would load arrays of the old layout, so it is refused
+CHECKPOINT_VERSION = 2
 
 
 def _checkpoint_classes():

@@ -6,12 +6,13 @@ import subprocess
 import sys
 import textwrap
 
+import netCDF4
 import numpy as np
 import pytest
 
 from landlab_bedload_dns import BedloadDNS, GrainBed, Patch
 from landlab_bedload_dns.flow import TurbulenceRecord
-from landlab_bedload_dns.io import load_checkpoint
+from landlab_bedload_dns.io import CHECKPOINT_VERSION, load_checkpoint
 
 from .test_component import SMALL, channel, outputs
 
@@ -99,6 +100,11 @@ def test_bad_checkpoints_give_clear_errors(tmp_path):
     BedloadDNS(grid, **SMALL).save_checkpoint(tmp_path / "component.nc")
     with pytest.raises(ValueError, match="no Patch"):
         Patch.load(tmp_path / "component.nc")
+    # a checkpoint of an older layout of the kernels' tables is refused, not loaded into them
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.setncattr("format_version", CHECKPOINT_VERSION - 1)
+    with pytest.raises(ValueError, match="format version"):
+        Patch.load(path)
     assert not any(p.name.endswith(".partial") for p in tmp_path.iterdir())
 
 
