@@ -1539,8 +1539,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         vm_new = (vel[m, 0], vel[m, 1], vel[m, 2]) if m_holds else add_scaled(vm, -j_imp / mm, pn_m)
         if par[P_MU_IMPACT] > 0.0:
             # Coulomb friction: equal and opposite along the contact's slip, on the allowed motions
-            u = sub(vi_new, (0.0, 0.0, 0.0) if m_holds else vm_new)
-            u_t = sub(u, scale(dot(u, n), n))
+            u_t = tangential_part(sub(vi_new, (0.0, 0.0, 0.0) if m_holds else vm_new), n)
             slip = norm(u_t)
             if slip > 0.0:
                 t_hat = scale(1.0 / slip, u_t)
@@ -1609,7 +1608,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         v = add_scaled(v, (1.0 + e) * vn, n)
         if par[P_MU_IMPACT] > 0.0:
             m_t = translational_mass(i, gconst)
-            u_t = sub(v, scale(dot(v, n), n))
+            u_t = tangential_part(v, n)
             slip = norm(u_t)
             j_t = friction_impulse(slip, 1.0 / m_t + 1.0 / gconst[i, G_INERT], par[P_MU_IMPACT],
                                    m_t * (1.0 + e) * vn)
@@ -2082,6 +2081,13 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 
 @njit(cache=True)
+def end_run(owned, par):
+    """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off."""
+    hold(owned)
+    par[P_FC_EPOCH] = -par[P_FC_EPOCH]
+
+
+@njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
               series, fraction, d_min, r_max):
@@ -2168,8 +2174,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            hold((own_i, own_f, own_2, own_2i, own_b))
-            par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
+            end_run((own_i, own_f, own_2, own_2i, own_b), par)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
         for sub_i in range(n_sub):
@@ -2217,8 +2222,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo)
                 if code != OK:
-                    hold((own_i, own_f, own_2, own_2i, own_b))
-                    par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
+                    end_run((own_i, own_f, own_2, own_2i, own_b), par)
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
@@ -2246,6 +2250,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 2] = v_sum
         series[step, 3] = n_fast
         series[step, 4] = v_fast
-    hold((own_i, own_f, own_2, own_2i, own_b))
-    par[P_FC_EPOCH] = -par[P_FC_EPOCH]     # the cache is off outside run_steps
+    end_run((own_i, own_f, own_2, own_2i, own_b), par)
     return OK, n_steps, -1

@@ -259,6 +259,18 @@ def test_static_threshold_agrees_with_the_kernel():
     assert np.all(np.isinf(Patch(bed, shields=0.05, drag=False).critical_shields()[np.isfinite(tc)]))
 
 
+def test_critical_shields_after_a_run_does_not_reuse_the_kernels_forces():
+    """Forces kept within a run (same grain, place, velocity) are not served to the threshold sweep over u*."""
+    from landlab_bedload_dns import integrator as kern
+
+    patch = Patch(small_bed(), shields=0.005)          # far below threshold: the bed does not change
+    before = patch.critical_shields()
+    res = patch.run(duration=0.003)
+    assert res.moving_series.max() == 0
+    assert (patch._gconst[:, kern.G_FC_EPOCH] > 0).sum() > 20      # resting grains' forces were kept
+    np.testing.assert_array_equal(patch.critical_shields(), before)
+
+
 def test_patch_command_writes_a_dataset(tmp_path):
     from landlab_bedload_dns.cli import main
 
