@@ -82,6 +82,7 @@ from .options import (
     P_MU_IMPACT,
     P_NU,
     P_PATHS,
+    P_TWO_RATE,
     P_REACH,
     P_REST_MODEL,
     P_RETEST_ALL,
@@ -118,15 +119,15 @@ N_GCONST = G_FC_F + 3
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE) = range(19)
-N_COUNTS = 19
+ C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED) = range(20)
+N_COUNTS = 20
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
                "waited_substeps", "pressed_pairs", "rewound_partners",
-               "carried_partners", "undone_substeps")
+               "carried_partners", "undone_substeps", "promoted_slow_grains")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -636,7 +637,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
                 cj = image_near(j, x, pos, length, width)
                 if norm(sub(x, cj)) - rg - gconst[j, G_R] >= -tol * min(rg, gconst[j, G_R]):
                     continue
-                if traj_i[g, TI_STATE] >= 0:
+                if traj_i[g, TI_STAMP] == stamp and traj_i[g, TI_STATE] >= 0:
                     k = g
                 elif traj_i[j, TI_STAMP] == stamp and traj_i[j, TI_STATE] >= 0:
                     k = j
@@ -1501,7 +1502,11 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     tolerance of the event search).
     """
     moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
-    if moving_partner:
+    # a partner that holds still for the rest of the sub-step (pressed where it
+    # stands) does not give way: grain i meets it as it would a stationary grain
+    # (the partner keeps the velocity it goes on with in the next sub-step)
+    m_holds = moving_partner and on_path(m, state, traj_i, stamp) and traj[m, T_STATIC] > 0.0
+    if moving_partner and not m_holds:
         xm, vm, t_m = path_point(m, t_left, pos, vel, traj, traj_i, stamp, gconst, par, length, width)
         cm = (x[0] + min_image(xm[0] - x[0], length), x[1] + min_image(xm[1] - x[1], width), xm[2])
         n = unit(sub(x, cm))
@@ -1512,11 +1517,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         mm = effective_mass(m, state[m], xm, contacts[m, 0], contacts[m, 1], pos, gconst, par, length, width)
         pn_i = allowed_motion(i, st, x, n, pos, contacts, gconst, length, width)
         pn_m = allowed_motion(m, state[m], xm, n, pos, contacts, gconst, length, width)
-        # a partner that holds still for the rest of the sub-step (pressed where it
-        # stands) does not give way: grain i meets it as it would a resting grain,
-        # and it keeps the velocity it goes on with in the next sub-step
-        m_holds = on_path(m, state, traj_i, stamp) and traj[m, T_STATIC] > 0.0
-        w = dot(pn_i, n) / mi + (0.0 if m_holds else dot(pn_m, n) / mm)
+        w = dot(pn_i, n) / mi + dot(pn_m, n) / mm
         # the pair's Stokes number takes the harmonic mean diameter: symmetric in i and m
         d_pair = 4.0 * gconst[i, G_R] * gconst[m, G_R] / (gconst[i, G_R] + gconst[m, G_R])
         e = restitution(stokes_number(max(vn, 0.0), d_pair, par), par)
@@ -1525,9 +1526,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # within the rest of the sub-step
         a_i = scale(1.0 / mi, allowed_motion(i, st, x, force_on(i, x, v, gconst, par), pos, contacts, gconst, length,
                                              width))
-        a_m = (0.0, 0.0, 0.0) if m_holds else \
-            scale(1.0 / mm, allowed_motion(m, state[m], xm, force_on(m, xm, vm, gconst, par), pos, contacts, gconst,
-                                           length, width))
+        a_m = scale(1.0 / mm, allowed_motion(m, state[m], xm, force_on(m, xm, vm, gconst, par), pos, contacts,
+                                             gconst, length, width))
         closing = -dot(sub(a_i, a_m), n) * t_left
         v_sep = max(e * max(vn, 0.0), closing, 0.0)
         if vn + v_sep <= 1e-3 * v_sep or w <= 1e-300:
@@ -1536,28 +1536,25 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             return False
         j_imp = (vn + v_sep) / w
         vi_new = add_scaled(v, j_imp / mi, pn_i)
-        vm_new = (vel[m, 0], vel[m, 1], vel[m, 2]) if m_holds else add_scaled(vm, -j_imp / mm, pn_m)
+        vm_new = add_scaled(vm, -j_imp / mm, pn_m)
         if par[P_MU_IMPACT] > 0.0:
             # Coulomb friction: equal and opposite along the contact's slip, on the allowed motions
-            u_t = tangential_part(sub(vi_new, (0.0, 0.0, 0.0) if m_holds else vm_new), n)
+            u_t = tangential_part(sub(vi_new, vm_new), n)
             slip = norm(u_t)
             if slip > 0.0:
                 t_hat = scale(1.0 / slip, u_t)
                 pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
                 pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
-                w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT]
-                if not m_holds:
-                    w_t += dot(pt_m, t_hat) / mm + 1.0 / gconst[m, G_INERT]
+                w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT] + dot(pt_m, t_hat) / mm + \
+                    1.0 / gconst[m, G_INERT]
                 j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
                 vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
-                if not m_holds:
-                    vm_new = add_scaled(vm_new, j_t / mm, pt_m)
+                vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
-        m_hold_from = traj[m, T_LEFT]
-        if on_path(m, state, traj_i, stamp) and not m_holds:
+        if on_path(m, state, traj_i, stamp):
             if m_left < t_m:
                 # m went on past the impact: back to where it was then, to go on from there
                 if put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo,
@@ -1575,7 +1572,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # rolling grains keep their constraints: drop velocity into their supports
         for g in (i, m):
             sg = state[g]
-            if (sg == ROLL1 or sg == ROLL2) and not (g == m and m_holds):
+            if sg == ROLL1 or sg == ROLL2:
                 xg = (pos[g, 0], pos[g, 1], pos[g, 2])
                 vg = (vel[g, 0], vel[g, 1], vel[g, 2])
                 mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
@@ -1595,14 +1592,16 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                         stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
                                     levels, z0, head, nxt, gclass, traj, traj_i, stamp, queue, qinfo, counts)
         if on_path(m, state, traj_i, stamp):
-            # a partner that holds still goes on holding, with its new velocity for the next sub-step
-            start_path(m, m_hold_from if m_holds else m_left, m_holds, pos, vel, state, contacts, traj, traj_i, stamp)
+            start_path(m, m_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
     n = unit(sub(x, path_centre(m, x, t_left, pos, traj, traj_i, stamp, gconst, par, length, width)))
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
     e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
+    if m_holds:
+        traj_i[i, TI_TOUCHED] = stamp
+        traj_i[m, TI_TOUCHED] = stamp
     if e > 0.0:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
@@ -1632,8 +1631,15 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             ids[k2] = j
             k2 += 1
     k = k2
-    v = project_out_of_contacts(v, x, ids, k, pos, length, width)
-    if e > 0.0:
+    if m_holds and e == 0.0 and k < ids.shape[0]:
+        # the holding partner is no support, but the grain's velocity must not enter it
+        ids[k] = m
+        v = project_out_of_contacts(v, x, ids, k + 1, pos, length, width)
+    else:
+        v = project_out_of_contacts(v, x, ids, k, pos, length, width)
+    if m_holds:
+        counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
+    elif e > 0.0:
         counts[C_REBOUND_STATIONARY] += 1
     else:
         counts[C_STICK_STATIONARY] += 1
@@ -1950,7 +1956,7 @@ def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
 
 @njit_uncounted
 def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, cand,
-                          moving, nmov, pi, pj, pn, pk, plam, counts):
+                          moving, nmov, slow_mover, tier, pi, pj, pn, pk, plam, counts):
     """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
 
     Pairs of moving grains that touch and do not approach faster than their
@@ -1958,15 +1964,18 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     non-negative impulses along their normals such that, at the middle of the
     sub-step, no pair approaches: ``u_n + a_n h / 2 >= 0``.  Each impulse acts on
     the motions the grain's constraints allow.  Impacts are left to the events.
+    Grains that sit out the sub-step (:func:`idle_in`) are met by the events.
     """
     m_pairs = 0
     r_tol = _TOUCH_TOL
     for q in range(nmov[0]):
         i = moving[q]
+        if idle_in(i, tier, slow_mover):
+            continue
         x, ri, nc = near_grains(i, r_tol, pos, gconst, levels, z0, head, nxt, cand)
         for c in range(nc):
             j = cand[c]
-            if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0]:
+            if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0] or idle_in(j, tier, slow_mover):
                 continue
             cj = image_near(j, x, pos, length, width)
             d = sub(x, cj)
@@ -2068,16 +2077,39 @@ def order_downstream_first(work, n_work, moving, nm, slot, listed, pos):
 
 
 @njit_uncounted
+def idle_in(g, tier, slow_mover):
+    """Whether moving grain ``g`` sits out this sub-step: ``tier`` -1 (one rate: none), 0 (the slow), 1 (the others)."""
+    return tier >= 0 and slow_mover[g] != (tier == 1)
+
+
+@njit_uncounted
+def travel_bound(i, h, pos, vel, gconst, par):
+    """How far grain ``i`` can go in ``h`` from its velocity and present force: ``|v| h + |F|/m h**2/2``."""
+    v = (vel[i, 0], vel[i, 1], vel[i, 2])
+    f = force_on(i, (pos[i, 0], pos[i, 1], pos[i, 2]), v, gconst, par)
+    return norm(v) * h + 0.5 * norm(f) / translational_mass(i, gconst) * h * h
+
+
+@njit_uncounted
 def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
     """Sub-steps needed so that no moving grain travels more than ``c D_min`` in one."""
     worst = 0.0
     for q in range(nmov[0]):
-        i = moving[q]
-        v = (vel[i, 0], vel[i, 1], vel[i, 2])
-        f = force_on(i, (pos[i, 0], pos[i, 1], pos[i, 2]), v, gconst, par)
-        disp = norm(v) * h + 0.5 * norm(f) / translational_mass(i, gconst) * h * h
-        worst = max(worst, disp)
+        worst = max(worst, travel_bound(moving[q], h, pos, vel, gconst, par))
     return max(1, int(math.ceil(worst / (par[P_SUBSTEP] * d_min))))
+
+
+@njit_uncounted
+def mark_slow_movers(h, moving, nmov, pos, vel, gconst, par, d_min, slow):
+    """``slow[i]`` for each moving grain that travels at most ``c D_min`` in ``h`` (one sub-step is enough)."""
+    limit = par[P_SUBSTEP] * d_min
+    n_slow = 0
+    for q in range(nmov[0]):
+        i = moving[q]
+        slow[i] = travel_bound(i, h, pos, vel, gconst, par) <= limit
+        if slow[i]:
+            n_slow += 1
+    return n_slow
 
 
 @njit(cache=True)
@@ -2134,7 +2166,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)))
     own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
-    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
+    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
@@ -2142,10 +2174,11 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     pair_n, pair_k, centres, traj, start = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
-    slow, listed = borrowed(own_b[0]), borrowed(own_b[1])
+    slow, listed, slow_mover = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
     n_work = 0
     stamp = 0 if paths else -1
     margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
+    two_rate = paths and par[P_TWO_RATE] > 0.0
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
@@ -2177,27 +2210,46 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             end_run((own_i, own_f, own_2, own_2i, own_b), par)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
-        for sub_i in range(n_sub):
+        # two rates: grains that one sub-step of the whole step keeps within c D_min
+        # take that one, after the others' sub-steps
+        n_slow = 0
+        if two_rate and n_sub > 1:
+            n_slow = mark_slow_movers(dt, moving, nmov, pos, vel, gconst, par, d_min, slow_mover)
+        for sub_i in range(n_sub + (1 if n_slow > 0 else 0)):
+            slow_round = sub_i == n_sub
+            tier = -1 if n_slow == 0 else (1 if slow_round else 0)
+            h_s = dt if slow_round else h
+            t_sub = t if slow_round else t + sub_i * h
+            if tier == 0 and sub_i > 0:
+                # a slow grain hit hard enough in the last sub-step joins the others
+                for q in range(nmov[0]):
+                    g = moving[q]
+                    if slow_mover[g] and traj_i[g, TI_TOUCHED] == stamp and \
+                            travel_bound(g, dt, pos, vel, gconst, par) > par[P_SUBSTEP] * d_min:
+                        slow_mover[g] = False
+                        counts[C_PROMOTED] += 1
             counts[C_SUBSTEPS] += 1
-            press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  cand, moving, nmov, pair_i, pair_j, pair_n, pair_k, pair_lam, counts)
+            press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
+                                  cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k, pair_lam,
+                                  counts)
             nm = nmov[0]
             if paths:
                 stamp += 1
                 traj_i[traj_i.shape[0] - 1, 0] = 0
             qinfo[0] = 0
             qinfo[1] = min(queue.shape[0], 4 * nm + 16)
-            t_sub = t + sub_i * h
             # grains ahead first: a grain that follows another mostly meets it
             # after it has gone its way
             for q in range(nm):
                 g = moving[q]
-                traj[g, T_REM] = h
+                if idle_in(g, tier, slow_mover):
+                    continue        # it stands, and is met, where it is
+                traj[g, T_REM] = h_s
                 if paths:
                     # the path each grain is seen on starts from its motion on stationary contacts
-                    drop_moving_contacts(g, t_sub, h, pos, vel, state, contacts, supports, gconst, par, length,
+                    drop_moving_contacts(g, t_sub, h_s, pos, vel, state, contacts, supports, gconst, par, length,
                                          width, ids, counts, events, nev)
-                    start_path(g, h, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
+                    start_path(g, h_s, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
                         start[g, 3 + a] = vel[g, a]
@@ -2214,10 +2266,11 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 else:
                     i = queue[n_queued]     # grains put back to an impact go on from there
                     n_queued += 1
-                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0:
+                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0 or \
+                        idle_in(i, tier, slow_mover):
                     continue
                 counts[C_GRAIN_SUBSTEPS] += 1
-                code = advance_grain(i, h, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
+                code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo)

@@ -94,7 +94,8 @@ def _attr_value(value):
 CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # 2 (2026-12-15): the kernels' parameter and per-grain tables grew (force cache, impact friction);
 # a version-1 file would load arrays of the old layout, so it is refused
-CHECKPOINT_VERSION = 2
+# 3 (2026-12-15): the parameter table grew again (substep_rates)
+CHECKPOINT_VERSION = 3
 
 
 def _checkpoint_classes():

@@ -28,6 +28,7 @@ RESTITUTION_MODELS = {"stokes": 0, "constant": 1}
 DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
 MOVING_CONTACTS = {"wait": 0, "paths": 1}
+SUBSTEP_RATES = {"shared": 0, "two_rate": 1}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
@@ -44,7 +45,8 @@ P_PATHS = 36
 # the kernel's force-cache epoch: positive while run_steps runs, negative (cache off) outside it
 P_FC_EPOCH = 37
 P_MU_IMPACT = 38
-N_PARAMS = 39
+P_TWO_RATE = 39
+N_PARAMS = 40
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +127,14 @@ class PhysicsOptions:
         overlaps one it separates from waits for the rest of the sub-step:
         faster at high stage, but dense moving layers stall and q* saturates
         below the published relations from tau* = 0.2 (docs/validation.md).
+    substep_rates : {"shared", "two_rate"}
+        ``"shared"`` (default): every moving grain takes the sub-steps the
+        fastest one needs.  ``"two_rate"``: the grains that one sub-step of
+        the whole step keeps within ``c D_min`` (from their velocity and
+        force at the step's start) take that one sub-step, after the others'
+        sub-steps; in those they stand where they are and exchange impulses
+        when met, and one hit hard enough to need more joins the others
+        (with ``moving_contacts="paths"`` only).
     """
 
     rho_s: float = 2650.0
@@ -159,6 +169,7 @@ class PhysicsOptions:
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
+    substep_rates: str = "shared"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
@@ -205,6 +216,7 @@ class PhysicsOptions:
         if int(self.max_substeps) != self.max_substeps or self.max_substeps < 1:
             raise ValueError(f"max_substeps must be a positive whole number, got {self.max_substeps!r}")
         one_of("moving_contacts", self.moving_contacts, MOVING_CONTACTS)
+        one_of("substep_rates", self.substep_rates, SUBSTEP_RATES)
 
     @property
     def gravity(self):
@@ -249,4 +261,5 @@ class PhysicsOptions:
         a[P_FL_DT] = 1.0
         a[P_FLUID_ACC] = 1.0 if self.fluid_acceleration else 0.0
         a[P_PATHS] = MOVING_CONTACTS[self.moving_contacts]
+        a[P_TWO_RATE] = SUBSTEP_RATES[self.substep_rates]
         return a
