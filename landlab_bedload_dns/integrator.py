@@ -1495,7 +1495,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
 
     A moving ``m`` is met where its path puts it at that time; if it has
     already gone past, it is put back there with its new velocity and queued
-    (``queue``, ``qinfo``: length, capacity) to go on from there; if it has yet
+    (``queue``, ``qinfo``: length, capacity, whether a grain sitting out the
+    sub-step joins it when met) to go on from there; if it has yet
     to get there, it is taken there when nothing is in the way (``cand`` is
     overwritten).  Returns
     False, changing nothing, when the pair separates (an overlap within the
@@ -1551,6 +1552,14 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                 vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
                 vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
+        if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
+            # m sits out this sub-step (substep_rates="two_rate"): met where it stands, it
+            # joins the sub-step from the impact on
+            traj[m, T_REM] = t_left
+            start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
+            queue[qinfo[0]] = m
+            qinfo[0] += 1
+            counts[C_PROMOTED] += 1
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
@@ -2160,7 +2169,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     # work arrays, held to the end (``hold``) and used through borrowed views
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
-             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(2, dtype=np.int64),
+             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
              np.empty(2 * n, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
@@ -2220,14 +2229,12 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             tier = -1 if n_slow == 0 else (1 if slow_round else 0)
             h_s = dt if slow_round else h
             t_sub = t if slow_round else t + sub_i * h
-            if tier == 0 and sub_i > 0:
-                # a slow grain hit hard enough in the last sub-step joins the others
+            if tier >= 0 and sub_i > 0:
+                # a slow grain that joined the last sub-step when it was met stays with the others
                 for q in range(nmov[0]):
                     g = moving[q]
-                    if slow_mover[g] and traj_i[g, TI_TOUCHED] == stamp and \
-                            travel_bound(g, dt, pos, vel, gconst, par) > par[P_SUBSTEP] * d_min:
+                    if slow_mover[g] and has_path(g, traj_i, stamp):
                         slow_mover[g] = False
-                        counts[C_PROMOTED] += 1
             counts[C_SUBSTEPS] += 1
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
                                   cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k, pair_lam,
@@ -2238,18 +2245,20 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 traj_i[traj_i.shape[0] - 1, 0] = 0
             qinfo[0] = 0
             qinfo[1] = min(queue.shape[0], 4 * nm + 16)
+            qinfo[2] = 1 if tier == 0 else 0
             # grains ahead first: a grain that follows another mostly meets it
             # after it has gone its way
             for q in range(nm):
                 g = moving[q]
-                if idle_in(g, tier, slow_mover):
-                    continue        # it stands, and is met, where it is
-                traj[g, T_REM] = h_s
+                idle = idle_in(g, tier, slow_mover)     # it stands, and is met, where it is
+                if not idle:
+                    traj[g, T_REM] = h_s
                 if paths:
-                    # the path each grain is seen on starts from its motion on stationary contacts
-                    drop_moving_contacts(g, t_sub, h_s, pos, vel, state, contacts, supports, gconst, par, length,
-                                         width, ids, counts, events, nev)
-                    start_path(g, h_s, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
+                    if not idle:
+                        # the path each grain is seen on starts from its motion on stationary contacts
+                        drop_moving_contacts(g, t_sub, h_s, pos, vel, state, contacts, supports, gconst, par,
+                                             length, width, ids, counts, events, nev)
+                        start_path(g, h_s, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
                         start[g, 3 + a] = vel[g, a]
@@ -2266,9 +2275,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 else:
                     i = queue[n_queued]     # grains put back to an impact go on from there
                     n_queued += 1
-                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0 or \
-                        idle_in(i, tier, slow_mover):
-                    continue
+                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0:
+                    continue        # (a grain that sits out the sub-step has no path in it)
                 counts[C_GRAIN_SUBSTEPS] += 1
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
