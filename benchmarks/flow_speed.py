@@ -5,7 +5,10 @@ Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints two Markd
 1. The reference bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, seed 1) at tau* = 0.06,
    0.1 and 0.2, steady (A = 0) and with the synthetic record (A = 1): after a spin-up, the
    simulated time per wall time of a window, with what a step did on average (moving grains,
-   grain-sub-steps, located events, REST re-tests).
+   grain-sub-steps, located events, REST re-tests).  The same spun-up patch, copied, runs the
+   window once with every moving grain on the sub-steps of the fastest (``substep_rates="shared"``)
+   and once with ``"two_rate"``: the speed-up is the ratio of the two wall times, and q* of each
+   window shows what the slow grains' single sub-step changes (within one window's noise).
 2. What parts of a step cost at tau* = 0.1 (steady): the same spun-up patch, copied, run over the
    same window with the moving grains' sheltering update switched off, and with the drag taken at
    the grain centre instead of four Gauss points.  The differences bound the cost of sheltering
@@ -18,7 +21,7 @@ import copy
 import time
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import P_CENTRE, P_SHELTER
+from landlab_bedload_dns.options import P_CENTRE, P_SHELTER, P_TWO_RATE
 
 
 def timed(patch, duration):
@@ -38,9 +41,9 @@ def main(argv=None):
     spinup, window = (0.05, 0.05) if args.quick else (0.3, 0.3)
     bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
     Patch(bed, shields=0.1, turbulence="synthetic").run(duration=0.003)      # compile outside timing
-    print("| tau* | flow | simulated s / wall s | moving grains | grain-sub-steps / step | events / step | "
-          "REST re-tests / step |")
-    print("|---|---|---|---|---|---|---|")
+    print("| tau* | flow | sub-step rates | simulated s / wall s | speed-up | q* of the window | moving grains | "
+          "grain-sub-steps / step | events / step | REST re-tests / step |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     spun = None
     for tau in (0.06, 0.1, 0.2):
         for turb in (None, "synthetic"):
@@ -48,10 +51,16 @@ def main(argv=None):
             patch.run(duration=spinup)
             if tau == 0.1 and turb is None:
                 spun = copy.deepcopy(patch)
-            wall, res = timed(patch, window)
-            print(f"| {tau} | {'A = 1 synthetic' if turb else 'steady'} | {window / wall:.3g} | "
-                  f"{res.moving_series.mean():.0f} | {per_step(res, 'grain_substeps'):.0f} | "
-                  f"{per_step(res, 'event_bisections'):.0f} | {per_step(res, 'rest_retests'):.1f} |", flush=True)
+            walls = {}
+            for rates in ("shared", "two_rate"):
+                p = copy.deepcopy(patch)
+                p._par[P_TWO_RATE] = 1.0 if rates == "two_rate" else 0.0
+                wall, res = timed(p, window)
+                walls[rates] = wall
+                print(f"| {tau} | {'A = 1 synthetic' if turb else 'steady'} | {rates} | {window / wall:.3g} | "
+                      f"{walls['shared'] / wall:.2f} | {res.einstein_number:.3g} | {res.moving_series.mean():.0f} | "
+                      f"{per_step(res, 'grain_substeps'):.0f} | {per_step(res, 'event_bisections'):.0f} | "
+                      f"{per_step(res, 'rest_retests'):.1f} |", flush=True)
     print()
     print("| tau* = 0.1, steady, same spun-up state | wall (s) | relative |")
     print("|---|---|---|")

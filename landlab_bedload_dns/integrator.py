@@ -1850,10 +1850,16 @@ def _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt
 
 @njit(cache=True)
 def settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
-                       cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum):
+                       cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
+                       step_now, dt):
     """Bring to rest the slow grains that their touching neighbours hold.
 
-    A moving grain slower than ``1e-3 sqrt(g D)`` is *slow*.  Events only see
+    A moving grain slower than ``1e-3 sqrt(g D)`` is *slow*; so is one whose
+    travel over the step just done (from ``step_x[i]``, kept when
+    ``step_of[i] == step_now``) is below that speed times ``dt``: pressed
+    among other grains, a grain that stands still through its sub-steps keeps
+    the velocity it would go on with, which its forces renew every sub-step
+    (a few mm/s on the reference bed) though it does not move.  Events only see
     contacts a grain runs into, and moving grains exchange impulses but carry
     no load, so a pile of slow grains pressed against each other (or a slow
     grain creeping while it touches a third stationary grain) would jiggle on
@@ -1870,9 +1876,17 @@ def settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, leng
     for q in range(nmov[0]):
         i = moving[q]
         v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
-        if v2 <= _SETTLE_SPEED**2 * 2.0 * gconst[i, G_R] * g_mag:
+        slow_speed2 = _SETTLE_SPEED**2 * 2.0 * gconst[i, G_R] * g_mag
+        if v2 <= slow_speed2:
             slow[i] = True
             n_slow += 1
+        elif step_of[i] == step_now:
+            dx = min_image(pos[i, 0] - step_x[i, 0], length)
+            dy = min_image(pos[i, 1] - step_x[i, 1], width)
+            dz = pos[i, 2] - step_x[i, 2]
+            if dx * dx + dy * dy + dz * dz <= slow_speed2 * dt * dt:
+                slow[i] = True
+                n_slow += 1
     if n_slow == 0:
         return
     changed = True
@@ -2170,18 +2184,19 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
-             np.empty(2 * n, dtype=np.int64))
+             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
-             np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)))
+             np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)))
     own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
     own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
+    step_of = borrowed(own_i[9])
     pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1])
-    pair_n, pair_k, centres, traj, start = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
-        borrowed(own_2[3]), borrowed(own_2[4])
+    pair_n, pair_k, centres, traj, start, step_x = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
+        borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
     slow, listed, slow_mover = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
     n_work = 0
@@ -2214,6 +2229,11 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     mark_dirty(i, dirty, dirty_list, ndirty)
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
+        for q in range(nmov[0]):
+            i = moving[q]
+            step_of[i] = step0 + step
+            for a in range(3):
+                step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
             end_run((own_i, own_f, own_2, own_2i, own_b), par)
@@ -2290,7 +2310,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                               levels, z0, head, nxt, gclass, cand, check, moving, slot, nmov, traj_i, stamp, counts)
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
-                           cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum)
+                           cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
+                           step0 + step, dt)
         q_sum = 0.0
         v_sum = 0.0
         n_fast = 0

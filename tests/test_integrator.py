@@ -372,9 +372,9 @@ def test_two_rate_slow_grain_met_by_a_fast_one():
     assert res.diagnostics["grain_substeps"] < runs["shared"].diagnostics["grain_substeps"]
 
 
-def settle_cloud(n_cloud, duration, moving_contacts="wait", **kw):
+def settle_cloud(n_cloud, duration, moving_contacts="wait", substep_rates="shared", **kw):
     bed, n_bed = cloud_over_bed(n_cloud, seed=2, **kw)
-    res = Patch(bed, dt=1e-3, moving_contacts=moving_contacts).run(duration=duration)
+    res = Patch(bed, dt=1e-3, moving_contacts=moving_contacts, substep_rates=substep_rates).run(duration=duration)
     out = res.bed
     assert out.n_grains == bed.n_grains
     assert np.all(np.isfinite(out.positions)) and np.all(np.isfinite(out.velocities))
@@ -390,15 +390,17 @@ def settle_cloud(n_cloud, duration, moving_contacts="wait", **kw):
     return res
 
 
-@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
-def test_cloud_settles_without_overlap_or_loss(moving_contacts):
-    settle_cloud(200, 0.4, moving_contacts)
+@pytest.mark.parametrize("moving_contacts, substep_rates", [("wait", "shared"), ("paths", "shared"),
+                                                            ("paths", "two_rate")])
+def test_cloud_settles_without_overlap_or_loss(moving_contacts, substep_rates):
+    settle_cloud(200, 0.4, moving_contacts, substep_rates)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("moving_contacts", ["wait", "paths"])
-def test_dense_cloud_of_2000_settles_without_overlap_or_loss(moving_contacts):
-    settle_cloud(2000, 1.0, moving_contacts, length=0.2, width=0.1, spacing=1.1)
+@pytest.mark.parametrize("moving_contacts, substep_rates", [("wait", "shared"), ("paths", "shared"),
+                                                            ("paths", "two_rate")])
+def test_dense_cloud_of_2000_settles_without_overlap_or_loss(moving_contacts, substep_rates):
+    settle_cloud(2000, 1.0, moving_contacts, substep_rates, length=0.2, width=0.1, spacing=1.1)
 
 
 def test_a_moving_grain_pushes_the_one_ahead():
