@@ -11,8 +11,9 @@ Run: ``python benchmarks/time_vs_error.py [--quick]``.  One core.  Prints Markdo
 2. The reference scene (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, tau* = 0.1, 0.1 s
    spin-up, A = 1 with one synthetic realisation shared by all runs as a record): q* and the median
    pocket angle of runs with other steps, a smaller patch and shorter or longer windows, against a
-   converged run (0.5 ms step, 40 x 20 D50, 1.2 s window); error bars combine both runs' standard
-   errors.
+   converged run (0.5 ms step, 40 x 20 D50, 1.2 s window, every grain on the fastest grain's
+   sub-steps); error bars combine both runs' standard errors.  Runs with ``substep_rates="two_rate"``
+   at 1 and 0.5 ms show what the slow grains' single sub-step costs in accuracy and saves in time.
 """
 
 import argparse
@@ -82,11 +83,11 @@ def shared_record(duration, shields=0.1, d50=0.005, dt=2.5e-4, seed=1):
     return TurbulenceRecord(dt * np.arange(n), 1.0 + synth.next(n))
 
 
-def scene_run(dt, size, window, spinup, bed_cache, record):
+def scene_run(dt, size, window, rates, spinup, bed_cache, record):
     if size not in bed_cache:
         bed_cache[size] = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5,
                                            layers=4, seed=1)
-    patch = Patch(bed_cache[size], shields=0.1, turbulence=record, dt=dt, seed=1)
+    patch = Patch(bed_cache[size], shields=0.1, turbulence=record, dt=dt, seed=1, substep_rates=rates)
     res, wall = timed(lambda: patch.run(duration=window, spinup=spinup))
     angles = res.pocket_angles[np.isfinite(res.pocket_angles)]
     # standard error of the median by the normal approximation: 1.2533 sd / sqrt(n)
@@ -98,23 +99,24 @@ def scene_run(dt, size, window, spinup, bed_cache, record):
 def scene_rows(quick):
     cache = {}
     spin = 0.02 if quick else 0.1
-    base = (1e-3, (20, 10) if quick else (40, 20), 0.05 if quick else 0.6)
-    ref_cfg = (5e-4, base[1], 2 * base[2])
-    variants = [base, (2e-3, base[1], base[2]), (5e-4, base[1], base[2]), (1e-3, (20, 10), base[2]),
-                (1e-3, base[1], base[2] / 2), (1e-3, base[1], 2 * base[2])]
+    base = (1e-3, (20, 10) if quick else (40, 20), 0.05 if quick else 0.6, "shared")
+    ref_cfg = (5e-4, base[1], 2 * base[2], "shared")
+    variants = [base, (2e-3, *base[1:]), (5e-4, *base[1:]), (1e-3, (20, 10), *base[2:]),
+                (1e-3, base[1], base[2] / 2, "shared"), (1e-3, base[1], 2 * base[2], "shared"),
+                (1e-3, *base[1:3], "two_rate"), (5e-4, *base[1:3], "two_rate"), (1e-3, base[1], 2 * base[2], "two_rate")]
     if quick:
-        variants = variants[:2]
+        variants = [variants[0], variants[6]]
     record = shared_record(spin + ref_cfg[2] + 0.05)
     ref = scene_run(*ref_cfg, spin, cache, record)
     rows = [{"case": "reference scene", "dt_ms": 1e3 * ref_cfg[0], "patch": f"{ref_cfg[1][0]}x{ref_cfg[1][1]}",
-             "window_s": ref_cfg[2], **ref, "q_error": 0.0, "q_error_se": 0.0, "median_error": 0.0,
+             "window_s": ref_cfg[2], "substep_rates": ref_cfg[3], **ref, "q_error": 0.0, "q_error_se": 0.0, "median_error": 0.0,
              "median_error_se": 0.0, "converged": True}]
-    for dt, size, window in variants:
-        r = scene_run(dt, size, window, spin, cache, record)
+    for dt, size, window, rates in variants:
+        r = scene_run(dt, size, window, rates, spin, cache, record)
         q_err_se = math.hypot(r["q_se"], ref["q_se"])
         m_err_se = math.hypot(r["median_se"], ref["median_se"])
         rows.append({"case": "reference scene", "dt_ms": 1e3 * dt, "patch": f"{size[0]}x{size[1]}", "window_s": window,
-                     **r, "q_error": (r["q_star"] - ref["q_star"]) / ref["q_star"], "q_error_se": q_err_se / ref["q_star"],
+                     "substep_rates": rates, **r, "q_error": (r["q_star"] - ref["q_star"]) / ref["q_star"], "q_error_se": q_err_se / ref["q_star"],
                      "median_error": r["median"] - ref["median"], "median_error_se": m_err_se, "converged": False})
     return rows
 
@@ -138,8 +140,8 @@ def plot(analytic, scene, path):
     axes[0].legend(fontsize=7)
     for r in scene[1:]:
         axes[1].errorbar(r["wall_s"], abs(r["q_error"]), yerr=r["q_error_se"], fmt="o", capsize=3)
-        axes[1].annotate(f"{r['dt_ms']:g} ms, {r['patch']}, {r['window_s']:g} s", (r["wall_s"], abs(r["q_error"])),
-                         fontsize=7)
+        axes[1].annotate(f"{r['dt_ms']:g} ms, {r['patch']}, {r['window_s']:g} s, {r['substep_rates']}",
+                         (r["wall_s"], abs(r["q_error"])), fontsize=7)
     axes[1].set_xscale("log")
     axes[1].set_xlabel("wall time (s)")
     axes[1].set_ylabel("|q* - q*_converged| / q*_converged")
@@ -162,12 +164,13 @@ def main(argv=None):
         print(f"| {r['case']} | {r['dt_ms']:g} | {r['error']:.3g} | {r['unit']} | {r['wall_s']:.2f} |", flush=True)
     scene = scene_rows(args.quick)
     print()
-    print("| step (ms) | patch (D50) | window (s) | q* +- s.e. | q* error (rel.) +- s.e. | median pocket angle | "
-          "angle error (deg) +- s.e. | wall (s) | simulated s / wall s |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| step (ms) | patch (D50) | window (s) | sub-step rates | q* +- s.e. | q* error (rel.) +- s.e. | "
+          "median pocket angle | angle error (deg) +- s.e. | wall (s) | simulated s / wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in scene:
         tag = " (converged reference)" if r["converged"] else ""
-        print(f"| {r['dt_ms']:g}{tag} | {r['patch']} | {r['window_s']:g} | {r['q_star']:.4f} +- {r['q_se']:.4f} | "
+        print(f"| {r['dt_ms']:g}{tag} | {r['patch']} | {r['window_s']:g} | {r['substep_rates']} | "
+              f"{r['q_star']:.4f} +- {r['q_se']:.4f} | "
               f"{r['q_error']:+.2f} +- {r['q_error_se']:.2f} | {r['median']:.1f} | "
               f"{r['median_error']:+.1f} +- {r['median_error_se']:.1f} | {r['wall_s']:.1f} | {r['sim_per_wall']:.3f} |",
               flush=True)

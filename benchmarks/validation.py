@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.options import PhysicsOptions
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d50", "layers", "sigma_phi",
@@ -90,7 +91,7 @@ def main(argv=None):
                    help="how moving grains meet within a sub-step (PhysicsOptions.moving_contacts)")
     p.add_argument("--impact-friction", type=float, default=0.0,
                    help="PhysicsOptions.impact_friction (0: the paper's frictionless rebound)")
-    p.add_argument("--substep-rates", default="shared", choices=["shared", "two_rate"],
+    p.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=["shared", "two_rate"],
                    help="PhysicsOptions.substep_rates")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")

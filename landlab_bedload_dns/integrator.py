@@ -150,6 +150,10 @@ _MAX_EVENTS = 16
 _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
+# substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
+# c D_min takes one sub-step of the step (1: q* 12-35 % above the shared rate at tau* = 0.1-0.3 on
+# the reference bed; 0.25: within the scatter of chaotic realisations; benchmarks/README.md)
+_SLOW_TRAVEL = 0.25
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
@@ -2124,8 +2128,8 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 @njit_uncounted
 def mark_slow_movers(h, moving, nmov, pos, vel, gconst, par, d_min, slow):
-    """``slow[i]`` for each moving grain that travels at most ``c D_min`` in ``h`` (one sub-step is enough)."""
-    limit = par[P_SUBSTEP] * d_min
+    """``slow[i]`` for each moving grain that travels at most ``_SLOW_TRAVEL c D_min`` in ``h``."""
+    limit = _SLOW_TRAVEL * par[P_SUBSTEP] * d_min
     n_slow = 0
     for q in range(nmov[0]):
         i = moving[q]

@@ -130,11 +130,12 @@ class PhysicsOptions:
     substep_rates : {"shared", "two_rate"}
         ``"shared"`` (default): every moving grain takes the sub-steps the
         fastest one needs.  ``"two_rate"``: the grains that one sub-step of
-        the whole step keeps within ``c D_min`` (from their velocity and
+        the whole step keeps within ``c D_min / 4`` (from their velocity and
         force at the step's start) take that one sub-step, after the others'
-        sub-steps; in those they stand where they are and exchange impulses
-        when met, and one hit hard enough to need more joins the others
-        (with ``moving_contacts="paths"`` only).
+        sub-steps; in those they stand where they are, exchange impulses
+        when met and join the others from then on (with
+        ``moving_contacts="paths"`` only).  1.5-2.3x faster on the reference
+        bed at tau* = 0.1-0.3 (docs/integrator.md).
     """
 
     rho_s: float = 2650.0
