@@ -1618,14 +1618,15 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     if e > 0.0:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
-        if par[P_MU_IMPACT] > 0.0:
-            m_t = translational_mass(i, gconst)
-            u_t = tangential_part(v, n)
-            slip = norm(u_t)
-            j_t = friction_impulse(slip, 1.0 / m_t + 1.0 / gconst[i, G_INERT], par[P_MU_IMPACT],
-                                   m_t * (1.0 + e) * vn)
-            if j_t > 0.0:
-                v = add_scaled(v, -j_t / (m_t * slip), u_t)
+    if par[P_MU_IMPACT] > 0.0 and (e > 0.0 or m_holds):
+        # friction at a rebound, and at every meeting of a (holding) moving grain
+        m_t = translational_mass(i, gconst)
+        u_t = tangential_part(v, n)
+        slip = norm(u_t)
+        j_t = friction_impulse(slip, 1.0 / m_t + 1.0 / gconst[i, G_INERT], par[P_MU_IMPACT],
+                               m_t * (1.0 + e) * vn)
+        if j_t > 0.0:
+            v = add_scaled(v, -j_t / (m_t * slip), u_t)
     k = 0
     for c in (ca, cb):
         if c >= 0:
