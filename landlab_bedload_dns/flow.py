@@ -44,6 +44,7 @@ from ._validation import finite, finite_array, non_negative, positive, positive_
 from .cells import CellList, cell_query, cell_query_box
 from .contacts import min_image
 from .states import FIXED, FREE, REST
+from .unmanaged import njit_uncounted
 
 #: von Karman's constant.
 KAPPA = 0.41
@@ -82,28 +83,62 @@ def shear_velocity_from_shields(shields, d50, rho_s=2650.0, rho=1000.0, g=9.81):
 
 
 # ------------------------------------------------------------------ datum
+@njit_uncounted
+def _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf):
+    """Whether no other candidate grain covers the top point of candidate grain ``i``."""
+    top = positions[i, 2] + radii[i]
+    cnt = cell_query(levels, z0, head, nxt, positions[i, 0], positions[i, 1], 0.0, top, 1e300, buf)
+    for q in range(cnt):
+        j = buf[q]
+        if j == i or not candidates[j]:
+            continue
+        dx = min_image(positions[j, 0] - positions[i, 0], length)
+        dy = min_image(positions[j, 1] - positions[i, 1], width)
+        rho2 = dx * dx + dy * dy
+        rj2 = radii[j] * radii[j]
+        if rho2 < rj2 and positions[j, 2] + math.sqrt(rj2 - rho2) > top:
+            return False
+    return True
+
+
 @njit(cache=True)
 def _surface_kernel(positions, radii, candidates, length, width, levels, z0, head, nxt):
     n = positions.shape[0]
     buf = np.empty(n, dtype=np.int64)
     surface = np.zeros(n, dtype=np.bool_)
     for i in range(n):
-        if not candidates[i]:
-            continue
-        surface[i] = True
-        top = positions[i, 2] + radii[i]
-        cnt = cell_query(levels, z0, head, nxt, positions[i, 0], positions[i, 1], 0.0, top, 1e300, buf)
-        for q in range(cnt):
-            j = buf[q]
-            if j == i or not candidates[j]:
-                continue
-            dx = min_image(positions[j, 0] - positions[i, 0], length)
-            dy = min_image(positions[j, 1] - positions[i, 1], width)
-            rho2 = dx * dx + dy * dy
-            rj2 = radii[j] * radii[j]
-            if rho2 < rj2 and positions[j, 2] + math.sqrt(rj2 - rho2) > top:
-                surface[i] = False
-                break
+        if candidates[i]:
+            surface[i] = _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf)
+    return surface
+
+
+@njit(cache=True)
+def _surface_update(surface, changed, old_positions, positions, radii, candidates, length, width, levels, z0, head,
+                    nxt):
+    """Bring the mask of :func:`_surface_kernel` up to date where grains ``changed`` (moved or changed state).
+
+    ``surface`` held the mask for the same candidate rule at ``old_positions``.
+    A grain covers another's top point only within its own radius,
+    horizontally, so only the grains under a changed grain's old or new place
+    (and the changed grains) are tested again; the result is the full
+    kernel's, bit for bit.
+    """
+    n = positions.shape[0]
+    buf = np.empty(n, dtype=np.int64)
+    again = np.zeros(n, dtype=np.bool_)
+    for q in range(changed.shape[0]):
+        j = changed[q]
+        again[j] = True
+        for k in range(2):
+            x = old_positions[j, 0] if k == 0 else positions[j, 0]
+            y = old_positions[j, 1] if k == 0 else positions[j, 1]
+            cnt = cell_query(levels, z0, head, nxt, x, y, radii[j], -1e300, 1e300, buf)
+            for c in range(cnt):
+                again[buf[c]] = True
+    for i in range(n):
+        if again[i]:
+            surface[i] = candidates[i] and _is_surface(i, positions, radii, candidates, length, width, levels, z0,
+                                                       head, nxt, buf)
     return surface
 
 

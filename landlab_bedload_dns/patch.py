@@ -32,6 +32,7 @@ from .flow import (
     SyntheticTurbulence,
     TurbulenceRecord,
     _surface_kernel,
+    _surface_update,
     exposed_grains,
     surface_grains,
 )
@@ -305,8 +306,19 @@ class Patch:
         stationary = np.isin(bed.state, (REST, FIXED))
         candidates = stationary if first else stationary & (top > self._par[P_ZD] - 4.0 * self._r_max)
         c = self._cells
-        surface = _surface_kernel(bed.positions, bed.radii, candidates, bed.length, bed.width, c.levels, c.z0,
-                                  c.head, c.next)
+        # what changed since the last refresh: grains that moved or changed state
+        changed = None
+        if not first and self._refresh_positions is not None:
+            changed = np.nonzero(np.any(bed.positions != self._refresh_positions, axis=1)
+                                 | (bed.state != self._refresh_state))[0]
+        if changed is not None and getattr(self, "_surface_zd", None) == self._par[P_ZD]:
+            # the same candidate rule as last time: only grains under those that changed are tested again
+            surface = _surface_update(self._surface, changed, self._refresh_positions, bed.positions, bed.radii,
+                                      candidates, bed.length, bed.width, c.levels, c.z0, c.head, c.next)
+        else:
+            surface = _surface_kernel(bed.positions, bed.radii, candidates, bed.length, bed.width, c.levels, c.z0,
+                                      c.head, c.next)
+        self._surface, self._surface_zd = surface, float(self._par[P_ZD]) if not first else None
         z_c = float(np.mean(top[surface])) if surface.any() else 0.0
         z_d = z_c - self.options.datum_offset * bed.d50
         moved = first or abs(z_d - self._par[P_ZD]) > DATUM_TOLERANCE * bed.d50
@@ -318,9 +330,7 @@ class Patch:
             exposed = np.ones_like(exposed)
         # sheltering can only have changed around grains that moved or changed state since the last refresh
         near = np.ones(bed.n_grains, dtype=bool)
-        if not moved and self._refresh_positions is not None:
-            changed = np.nonzero(np.any(bed.positions != self._refresh_positions, axis=1)
-                                 | (bed.state != self._refresh_state))[0]
+        if not moved and changed is not None:
             near[:] = False
             kern.shelter_neighbourhood(changed, bed.positions, self._par, c.levels, c.z0, c.head, c.next,
                                        self._r_max, near)

@@ -8,17 +8,21 @@ import xarray as xr
 from scipy.integrate import quad
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.cells import CellList
 from landlab_bedload_dns.flow import (
     KAPPA,
     SyntheticTurbulence,
     TurbulenceRecord,
+    _surface_kernel,
+    _surface_update,
     log_law,
     profile_velocity,
     shear_velocity_from_shields,
     shelter_factor,
 )
 from landlab_bedload_dns.forces import DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force
-from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
+from landlab_bedload_dns.options import P_ZD
+from landlab_bedload_dns.states import FIXED, FREE, REST, ROLL1, ROLL2
 
 RHO, NU = 1000.0, 1.0e-6
 NO_SHELTER = np.zeros(18)
@@ -353,3 +357,54 @@ def test_synthetic_record_felt_does_not_depend_on_the_step():
     fine = Patch(bed, shields=0.1, turbulence="synthetic", dt=5e-4, seed=7).run(duration=0.05)
     np.testing.assert_allclose(fine.fluctuation[::2], coarse.fluctuation, rtol=0, atol=1e-12)
     assert coarse.fluctuation.std() > 0
+
+
+def test_surface_updated_where_grains_changed_equals_the_full_search():
+    """Between flow refreshes the surface mask is tested again only under the grains that moved or changed
+    state (their old and new places); on a mobile bed it must equal the search over every grain."""
+    d50 = 0.005
+    bed = GrainBed.deposit(length=16 * d50, width=12 * d50, d50=d50, sigma_phi=0.5, layers=3, seed=2)
+    # refreshes far apart, so that grains leave the place they rested at by more than a radius
+    patch = Patch(bed, shields=0.2, turbulence="synthetic", seed=2, flow_update_steps=100)
+    cells = patch._cells
+    updates = 0
+    for _ in range(8):
+        patch.run(duration=0.03)
+        zd = patch._par[P_ZD]
+        incremental = patch._surface_zd == zd
+        patch._update_flow()
+        b = patch.bed
+        top = b.positions[:, 2] + b.radii
+        candidates = np.isin(b.state, (REST, FIXED)) & (top > zd - 4.0 * patch._r_max)
+        full = _surface_kernel(b.positions, b.radii, candidates, b.length, b.width, cells.levels, cells.z0,
+                               cells.head, cells.next)
+        np.testing.assert_array_equal(patch._surface, full)
+        updates += incremental
+    assert updates >= 1
+    assert np.isin(patch.bed.state, (FREE, ROLL1, ROLL2)).any()
+
+
+def test_surface_update_when_covering_grains_leave_and_arrive():
+    """Surface grains lifted off to far places (now moving, so covering nothing), and moving grains come to
+    rest elsewhere: the grains under their old and new places change status, and the update finds them."""
+    d50 = 0.005
+    bed = GrainBed.deposit(length=16 * d50, width=12 * d50, d50=d50, sigma_phi=0.5, layers=3, seed=3)
+    pos, r = bed.positions.copy(), bed.radii
+    state = bed.state.copy()
+    cells = CellList.build(pos, bed.diameters, bed.length, bed.width)
+    args = (bed.length, bed.width, cells.levels, cells.z0, cells.head, cells.next)
+    before = _surface_kernel(pos, r, np.isin(state, (REST, FIXED)), *args)
+    rng = np.random.default_rng(0)
+    leave = rng.choice(np.nonzero(before & (state == REST))[0], 20, replace=False)
+    new_pos = pos.copy()
+    new_pos[leave, 0] = (new_pos[leave, 0] + 0.5 * bed.length) % bed.length     # half the patch away
+    new_pos[leave, 2] += 2 * d50
+    new_state = state.copy()
+    new_state[leave[:10]] = FREE                 # these leave for good; the others come to rest there
+    cells = CellList.build(new_pos, bed.diameters, bed.length, bed.width)
+    args = (bed.length, bed.width, cells.levels, cells.z0, cells.head, cells.next)
+    candidates = np.isin(new_state, (REST, FIXED))
+    full = _surface_kernel(new_pos, r, candidates, *args)
+    updated = _surface_update(before.copy(), leave, pos, new_pos, r, candidates, *args)
+    assert (full != before).sum() > 20          # the scene changes the surface, under old and new places
+    np.testing.assert_array_equal(updated, full)
