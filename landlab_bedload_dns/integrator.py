@@ -151,8 +151,9 @@ _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 # substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
-# c D_min takes one sub-step of the step (1: q* 12-35 % above the shared rate at tau* = 0.1-0.3 on
-# the reference bed; 0.25: within the scatter of chaotic realisations; benchmarks/README.md)
+# c D_min takes one sub-step of the step (1: three-bed means of q* 1.13-1.55x the shared rate's at
+# tau* = 0.15-0.3 on the reference bed; 0.25: 0.91-1.18x, within the scatter of the realisations;
+# docs/validation.md section 1e)
 _SLOW_TRAVEL = 0.25
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
