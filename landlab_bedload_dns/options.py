@@ -128,15 +128,14 @@ class PhysicsOptions:
         faster at high stage, but dense moving layers stall and q* saturates
         below the published relations from tau* = 0.2 (docs/validation.md).
     substep_rates : {"shared", "two_rate"}
-        ``"two_rate"`` (default): the grains that one sub-step of the whole
-        step keeps within ``c D_min / 4`` (from their velocity and force at
-        the step's start) take that one sub-step, after the others'
+        ``"shared"`` (default): every moving grain takes the sub-steps the
+        fastest one needs.  ``"two_rate"``: the grains that one sub-step of
+        the whole step keeps within ``c D_min / 4`` (from their velocity and
+        force at the step's start) take that one sub-step, after the others'
         sub-steps; in those they stand where they are, exchange impulses
         when met and join the others from then on (with
-        ``moving_contacts="paths"`` only); 1.5-2.4x faster than ``"shared"``
-        on the reference bed at tau* = 0.1-0.3 at the same error
-        (docs/validation.md).  ``"shared"``: every moving grain takes the
-        sub-steps the fastest one needs.
+        ``moving_contacts="paths"`` only).  1.5-2.3x faster on the reference
+        bed at tau* = 0.1-0.3 (docs/integrator.md).
     """
 
     rho_s: float = 2650.0
@@ -171,7 +170,7 @@ class PhysicsOptions:
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
-    substep_rates: str = "two_rate"
+    substep_rates: str = "shared"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)

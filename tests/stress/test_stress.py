@@ -36,7 +36,7 @@ class Scene:
     amplitude: float = 1.0
     turbulence: str = "synthetic"
     moving_contacts: str = "paths"
-    substep_rates: str = "two_rate"        # the default
+    substep_rates: str = "shared"
     slow: bool = False
 
 
@@ -50,19 +50,19 @@ SCENES = [
     Scene("turbulence amplitude A = 2", amplitude=2.0),
     Scene("tau* = 0.3, moving grains wait for each other", shields=0.3, moving_contacts="wait"),
     Scene("tau* = 1.0, moving grains wait for each other", shields=1.0, duration=0.03, moving_contacts="wait"),
-    Scene("tau* = 0.3, one shared sub-step rate", shields=0.3, substep_rates="shared"),
-    Scene("tau* = 1.0, one shared sub-step rate", shields=1.0, duration=0.03, substep_rates="shared"),
-    Scene("sigma_phi = 1.0, one shared sub-step rate", sigma_phi=1.0, size=(16, 16), duration=0.03,
-          substep_rates="shared"),
-    Scene("step 10x the default, one shared sub-step rate", dt_factor=10.0, substep_rates="shared"),
+    Scene("tau* = 0.3, two sub-step rates", shields=0.3, substep_rates="two_rate"),
+    Scene("tau* = 1.0, two sub-step rates", shields=1.0, duration=0.03, substep_rates="two_rate"),
+    Scene("sigma_phi = 1.0, two sub-step rates", sigma_phi=1.0, size=(16, 16), duration=0.03,
+          substep_rates="two_rate"),
+    Scene("step 10x the default, two sub-step rates", dt_factor=10.0, substep_rates="two_rate"),
     Scene("tau* = 1.0, sigma_phi = 1.0, larger bed", shields=1.0, sigma_phi=1.0, size=(32, 16), duration=0.1,
           slow=True),
     Scene("step 10x the default at tau* = 0.5", shields=0.5, dt_factor=10.0, duration=0.3, slow=True),
     Scene("bed slope 30 deg (near repose), tau* = 0.03", shields=0.03, slope_deg=30.0, duration=0.5, slow=True),
     Scene("reference bed 40 x 20 D50, tau* = 0.3", shields=0.3, size=(40, 20), layers=4.0, duration=0.2,
           slow=True),
-    Scene("reference bed 40 x 20 D50, tau* = 0.3, one shared sub-step rate", shields=0.3, size=(40, 20),
-          layers=4.0, duration=0.2, substep_rates="shared", slow=True),
+    Scene("reference bed 40 x 20 D50, tau* = 0.3, two sub-step rates", shields=0.3, size=(40, 20), layers=4.0,
+          duration=0.2, substep_rates="two_rate", slow=True),
     Scene("long run: 1e5 steps at tau* = 0.03, steady", shields=0.03, turbulence=None, duration=100.0,
           slow=True),
 ]
