@@ -135,7 +135,9 @@ class PhysicsOptions:
         sub-steps; in those they stand where they are, exchange impulses
         when met and join the others from then on (with
         ``moving_contacts="paths"`` only).  1.5-2.3x faster on the reference
-        bed at tau* = 0.1-0.3 (docs/integrator.md).
+        bed at tau* = 0.1-0.3 with the same validated results there, but on
+        a uniform bed with a dense fast moving layer (the YADE comparison,
+        tau* = 0.2-0.4) it doubles the flux (docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
