@@ -2129,16 +2129,44 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 
 @njit_uncounted
-def mark_slow_movers(h, moving, nmov, pos, vel, gconst, par, d_min, slow):
-    """``slow[i]`` for each moving grain that travels at most ``_SLOW_TRAVEL c D_min`` in ``h``."""
+def mark_slow_movers(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow, levels, z0, head, nxt,
+                     cand, demote, length, width):
+    """``slow[i]`` for each moving grain that travels at most ``_SLOW_TRAVEL c D_min`` in ``h``.
+
+    A grain that a fast grain (one that is not slow) can reach within the
+    step, ``n_sub c D_min``, is not slow: where moving grains crowd, a grain
+    standing out the fast sub-steps would change their meetings.
+    """
     limit = _SLOW_TRAVEL * par[P_SUBSTEP] * d_min
+    reach_fast = n_sub * par[P_SUBSTEP] * d_min
     n_slow = 0
     for q in range(nmov[0]):
         i = moving[q]
         slow[i] = travel_bound(i, h, pos, vel, gconst, par) <= limit
         if slow[i]:
             n_slow += 1
-    return n_slow
+    n_demote = 0
+    for q in range(nmov[0]):
+        i = moving[q]
+        if not slow[i]:
+            continue
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        ri = gconst[i, G_R]
+        reach = ri + reach_fast
+        nc = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+        for c in range(nc):
+            j = cand[c]
+            sj = state[j]
+            if j == i or slow[j] or not (sj == FREE or sj == ROLL1 or sj == ROLL2):
+                continue
+            cj = image_near(j, x, pos, length, width)
+            if norm(sub(x, cj)) - ri - gconst[j, G_R] <= reach_fast:
+                demote[n_demote] = i
+                n_demote += 1
+                break
+    for q in range(n_demote):
+        slow[demote[q]] = False
+    return n_slow - n_demote
 
 
 @njit(cache=True)
@@ -2249,7 +2277,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         # take that one, after the others' sub-steps
         n_slow = 0
         if two_rate and n_sub > 1:
-            n_slow = mark_slow_movers(dt, moving, nmov, pos, vel, gconst, par, d_min, slow_mover)
+            n_slow = mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow_mover,
+                                      levels, z0, head, nxt, cand, buf, length, width)
         for sub_i in range(n_sub + (1 if n_slow > 0 else 0)):
             slow_round = sub_i == n_sub
             tier = -1 if n_slow == 0 else (1 if slow_round else 0)
