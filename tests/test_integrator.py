@@ -342,16 +342,16 @@ def test_overtaking_grain_meets_the_one_ahead_where_it_is_then():
     np.testing.assert_allclose(res.bed.positions[:, 0], [expect_rear, expect_front], rtol=0, atol=1e-7 * d)
 
 
-def test_two_rate_slow_grain_met_by_a_fast_one():
-    """``substep_rates="two_rate"``: a nearly still grain takes one sub-step a step and stands where it is in
-    the fast grain's sub-steps; met there, it exchanges the impulse of a free collision and joins the
-    sub-step from the impact on.
+def test_two_rate_slow_grain_in_reach_of_a_fast_one():
+    """``substep_rates="two_rate"``: a nearly still grain takes one sub-step a step while no fast grain can
+    reach it within the step, and the fast grain's sub-steps from the step in which it can.
 
-    Equal masses, no gravity, no drag: the velocities after the impact are those of the analytic collision
-    (momentum to 1e-12); the impact happens where the slow grain stood at the start of its step, so the
-    positions differ from the straight-line solution by at most the slow grain's travel in one step, ``u dt``.
+    Equal masses, no gravity, no drag (straight lines): the velocities after the impact are those of the
+    analytic collision (momentum to 1e-12) and the positions those of the shared-rate run, where both grains
+    take the fast grain's sub-steps throughout (to round-off); the slow grain took one sub-step a step in
+    the steps before, so the run has fewer grain-sub-steps.
     """
-    d, u, w, gap, dt = 0.005, 1e-3, 0.5, 6e-4, 1e-3
+    d, u, w, gap, dt = 0.005, 1e-3, 0.5, 3e-3, 1e-3
     x_rear = 0.03
     x_front = x_rear + d + gap
     runs = {}
@@ -360,15 +360,15 @@ def test_two_rate_slow_grain_met_by_a_fast_one():
                                    0.1)
         bed.velocities[0] = [w, 0.0, 0.0]
         bed.velocities[1] = [u, 0.0, 0.0]
-        runs[rates] = Patch(bed, drag=False, g=0.0, dt=dt, substep_rates=rates).run(duration=5e-3)
+        runs[rates] = Patch(bed, drag=False, g=0.0, dt=dt, substep_rates=rates).run(duration=1e-2)
     res = runs["two_rate"]
     e = 0.8 * (1 - 105 / stokes(w - u))
     v_rear, v_front = 0.5 * (u + w) - 0.5 * e * (w - u), 0.5 * (u + w) + 0.5 * e * (w - u)
-    assert res.diagnostics["rebound_moving"] == 1 and res.diagnostics["promoted_slow_grains"] == 1
+    assert res.diagnostics["rebound_moving"] == 1 and res.diagnostics["promoted_slow_grains"] == 0
     np.testing.assert_allclose(res.bed.velocities[:, 0], [v_rear, v_front], rtol=1e-12)
     np.testing.assert_allclose(res.bed.velocities.sum(axis=0), [u + w, 0.0, 0.0], rtol=0, atol=1e-12 * w)
-    np.testing.assert_allclose(res.bed.positions[:, 0], runs["shared"].bed.positions[:, 0], rtol=0, atol=u * dt)
-    # the slow grain took one sub-step in each step before the impact, the fast one two (c D = 0.25 mm)
+    np.testing.assert_allclose(res.bed.positions, runs["shared"].bed.positions, rtol=0, atol=1e-12)
+    # the fast grain needs two sub-steps (c D = 0.25 mm): the slow one took one in the first steps
     assert res.diagnostics["grain_substeps"] < runs["shared"].diagnostics["grain_substeps"]
 
 
