@@ -75,6 +75,8 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="one stage, short windows")
     parser.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                         help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
+    parser.add_argument("--substep-rates", default="shared", choices=["shared", "two_rate"],
+                        help="the package's PhysicsOptions.substep_rates (two_rate: yade_compare_paths_two_rate.csv)")
     args = parser.parse_args(argv)
     if shutil.which("yade") is None:
         print("YADE is not installed (Debian package 'yade'): nothing to compare.")
@@ -94,9 +96,10 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for ts in stages:
             qy, sey, wy, info = run_yade(bed, ts, spinup, window, pathlib.Path(tmp))
-            qo, seo, wo = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts, **SAME_FORCE)
-            qd, sed, _ = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts)
-            qf, sef, wf = run_ours(bed, ts, spinup, window, moving_contacts=args.moving_contacts,
+            ours = {"moving_contacts": args.moving_contacts, "substep_rates": args.substep_rates}
+            qo, seo, wo = run_ours(bed, ts, spinup, window, **ours, **SAME_FORCE)
+            qd, sed, _ = run_ours(bed, ts, spinup, window, **ours)
+            qf, sef, wf = run_ours(bed, ts, spinup, window, **ours,
                                    impact_friction=FRICTION, **SAME_FORCE)
             sim = spinup + window
             row = {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
@@ -109,7 +112,8 @@ def main(argv=None):
                   f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} | {qf:.4g} +- {sef:.2g} | {qf / qy:.2f} | "
                   f"{wf / sim:.3g} |", flush=True)
     if not args.quick:
-        write_rows("yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths", rows)
+        name = "yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths"
+        write_rows(name + ("_two_rate" if args.substep_rates == "two_rate" else ""), rows)
 
 
 if __name__ == "__main__":

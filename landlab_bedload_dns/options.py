@@ -131,13 +131,12 @@ class PhysicsOptions:
         ``"shared"`` (default): every moving grain takes the sub-steps the
         fastest one needs.  ``"two_rate"``: the grains that one sub-step of
         the whole step keeps within ``c D_min / 4`` (from their velocity and
-        force at the step's start) take that one sub-step, after the others'
-        sub-steps; in those they stand where they are, exchange impulses
-        when met and join the others from then on (with
-        ``moving_contacts="paths"`` only).  1.5-2.3x faster on the reference
-        bed at tau* = 0.1-0.3 with the same validated results there, but on
-        a uniform bed with a dense fast moving layer (the YADE comparison,
-        tau* = 0.2-0.4) it doubles the flux (docs/validation.md, 1e).
+        force at the step's start) and that no fast grain can reach within
+        the step take that one sub-step, after the others' sub-steps; in
+        those they stand where they are, exchange impulses when met and
+        join the others from then on (with ``moving_contacts="paths"``
+        only).  1.2-2.3x faster on the reference bed at tau* = 0.1-0.2, q*
+        within the scatter of realisations (docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
