@@ -152,8 +152,8 @@ _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 # substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
 # c D_min takes one sub-step of the step (1: three-bed means of q* 1.13-1.55x the shared rate's at
-# tau* = 0.15-0.3 on the reference bed; 0.25: 0.91-1.18x, within the scatter of the realisations;
-# docs/validation.md section 1e)
+# tau* = 0.15-0.3 on the reference bed; 0.25, with grains in reach of a fast one kept off the slow
+# rate (mark_slow_movers): 0.92-1.13x, within the scatter of the realisations; docs/validation.md 1e)
 _SLOW_TRAVEL = 0.25
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
@@ -2273,8 +2273,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             end_run((own_i, own_f, own_2, own_2i, own_b), par)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
-        # two rates: grains that one sub-step of the whole step keeps within c D_min
-        # take that one, after the others' sub-steps
+        # two rates: grains that one sub-step of the whole step keeps within c D_min / 4,
+        # and that no fast grain can reach, take that one, after the others' sub-steps
         n_slow = 0
         if two_rate and n_sub > 1:
             n_slow = mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow_mover,
