@@ -6,9 +6,11 @@ Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints two Markd
    0.1 and 0.2, steady (A = 0) and with the synthetic record (A = 1): after a spin-up, the
    simulated time per wall time of a window, with what a step did on average (moving grains,
    grain-sub-steps, located events, REST re-tests).  The same spun-up patch, copied, runs the
-   window once with every moving grain on the sub-steps of the fastest (``substep_rates="shared"``)
-   and once with ``"two_rate"``: the speed-up is the ratio of the two wall times, and q* of each
-   window shows what the slow grains' single sub-step changes (within one window's noise).
+   window with every moving grain on the sub-steps of the fastest (``substep_rates="shared"``)
+   and with ``"two_rate"``, each at the default sub-step fraction (c = 0.05: no grain travels more
+   than c D_min in a sub-step) and at c = 0.2: the speed-up is the ratio of the wall time to the
+   default's, and q* of each window shows what the setting changes (within one window's noise;
+   ``benchmarks/paired.py`` compares settings over beds).
 2. What parts of a step cost at tau* = 0.1 (steady): the same spun-up patch, copied, run over the
    same window with the moving grains' sheltering update switched off, and with the drag taken at
    the grain centre instead of four Gauss points.  The differences bound the cost of sheltering
@@ -21,7 +23,7 @@ import copy
 import time
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import P_CENTRE, P_SHELTER, P_TWO_RATE
+from landlab_bedload_dns.options import P_CENTRE, P_SHELTER, P_SUBSTEP, P_TWO_RATE
 
 
 def timed(patch, duration):
@@ -41,9 +43,9 @@ def main(argv=None):
     spinup, window = (0.05, 0.05) if args.quick else (0.3, 0.3)
     bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
     Patch(bed, shields=0.1, turbulence="synthetic").run(duration=0.003)      # compile outside timing
-    print("| tau* | flow | sub-step rates | simulated s / wall s | speed-up | q* of the window | moving grains | "
+    print("| tau* | flow | sub-step rates | c | simulated s / wall s | speed-up | q* of the window | moving grains | "
           "grain-sub-steps / step | events / step | REST re-tests / step |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     spun = None
     for tau in (0.06, 0.1, 0.2):
         for turb in (None, "synthetic"):
@@ -51,14 +53,15 @@ def main(argv=None):
             patch.run(duration=spinup)
             if tau == 0.1 and turb is None:
                 spun = copy.deepcopy(patch)
-            walls = {}
-            for rates in ("shared", "two_rate"):
+            base = None
+            for c, rates in ((0.05, "shared"), (0.05, "two_rate"), (0.2, "shared"), (0.2, "two_rate")):
                 p = copy.deepcopy(patch)
                 p._par[P_TWO_RATE] = 1.0 if rates == "two_rate" else 0.0
+                p._par[P_SUBSTEP] = c
                 wall, res = timed(p, window)
-                walls[rates] = wall
-                print(f"| {tau} | {'A = 1 synthetic' if turb else 'steady'} | {rates} | {window / wall:.3g} | "
-                      f"{walls['shared'] / wall:.2f} | {res.einstein_number:.3g} | {res.moving_series.mean():.0f} | "
+                base = base or wall
+                print(f"| {tau} | {'A = 1 synthetic' if turb else 'steady'} | {rates} | {c:g} | {window / wall:.3g} | "
+                      f"{base / wall:.2f} | {res.einstein_number:.3g} | {res.moving_series.mean():.0f} | "
                       f"{per_step(res, 'grain_substeps'):.0f} | {per_step(res, 'event_bisections'):.0f} | "
                       f"{per_step(res, 'rest_retests'):.1f} |", flush=True)
     print()

@@ -127,44 +127,72 @@ def cell_query(levels, z0, head, nxt, x, y, reach, zlo, zhi, out):
 
 @njit_uncounted
 def cell_query_box(levels, z0, head, nxt, x, y, half_x, half_y, zlo, zhi, out):
-    """:func:`cell_query` with its own half-widths in x and y (a strip upstream of a grain)."""
+    """:func:`cell_query` with its own half-widths in x and y."""
     count = 0
     for lev in range(levels.shape[0]):
         rmax = levels[lev, _RMAX]
-        cwx = levels[lev, _CWX]
-        cwy = levels[lev, _CWY]
-        cwz = levels[lev, _CWZ]
-        nx = int(levels[lev, _NX])
-        ny = int(levels[lev, _NY])
-        nz = int(levels[lev, _NZ])
-        off = int(levels[lev, _OFF])
         ex = half_x + rmax
         ey = half_y + rmax
-        ix0, cx = _axis_range(x - ex, x + ex, cwx, nx)
-        iy0, cy = _axis_range(y - ey, y + ey, cwy, ny)
-        # clamp in floating point before truncating: zlo, zhi may be +-1e300
-        # (numba's math.floor returns an int64, which such values overflow)
-        iz0 = int(min(max((zlo - rmax - z0) / cwz, 0.0), nz - 1.0))
-        iz1 = int(min(max((zhi + rmax - z0) / cwz, 0.0), nz - 1.0))
-        ix_first = _wrap_index(ix0, nx)
-        iy_first = _wrap_index(iy0, ny)
-        for iz in range(iz0, iz1 + 1):
-            iy = iy_first
-            for jy in range(cy):
-                base = off + (iz * ny + iy) * nx
-                ix = ix_first
-                for jx in range(cx):
-                    j = head[base + ix]
-                    while j >= 0:
-                        out[count] = j
-                        count += 1
-                        j = nxt[j]
-                    ix += 1
-                    if ix == nx:
-                        ix = 0
-                iy += 1
-                if iy == ny:
-                    iy = 0
+        count = _query_level(levels, lev, z0, head, nxt, x - ex, x + ex, y - ey, y + ey, zlo - rmax, zhi + rmax, out,
+                             count)
+    return count
+
+
+@njit_uncounted
+def cell_query_upstream(levels, z0, head, nxt, x, y, reach, half_y, zlo, zhi, out):
+    """Grains whose centre may lie upstream of ``x`` by at most ``reach`` of their own diameter.
+
+    In class ``l`` (largest radius ``r_l``) the strip runs from
+    ``x - 2 reach r_l`` to ``x``, ``half_y`` about ``y``; every edge widens
+    by ``r_l`` as in :func:`cell_query`.  Each class's strip is only as long
+    as its largest grain reaches, so a query for the sheltering of a grain
+    sweeps the small grains' fine cells over a short strip.  The grains come
+    in the order :func:`cell_query_box` would list them.
+    """
+    count = 0
+    for lev in range(levels.shape[0]):
+        rmax = levels[lev, _RMAX]
+        ey = half_y + rmax
+        count = _query_level(levels, lev, z0, head, nxt, x - 2.0 * reach * rmax - rmax, x + rmax, y - ey, y + ey,
+                             zlo - rmax, zhi + rmax, out, count)
+    return count
+
+
+@njit_uncounted
+def _query_level(levels, lev, z0, head, nxt, x_lo, x_hi, y_lo, y_hi, z_lo, z_hi, out, count):
+    """Append to ``out[count:]`` the grains of class ``lev`` in the cells that overlap the box; new count."""
+    cwx = levels[lev, _CWX]
+    cwy = levels[lev, _CWY]
+    cwz = levels[lev, _CWZ]
+    nx = int(levels[lev, _NX])
+    ny = int(levels[lev, _NY])
+    nz = int(levels[lev, _NZ])
+    off = int(levels[lev, _OFF])
+    ix0, cx = _axis_range(x_lo, x_hi, cwx, nx)
+    iy0, cy = _axis_range(y_lo, y_hi, cwy, ny)
+    # clamp in floating point before truncating: z_lo, z_hi may be +-1e300
+    # (numba's math.floor returns an int64, which such values overflow)
+    iz0 = int(min(max((z_lo - z0) / cwz, 0.0), nz - 1.0))
+    iz1 = int(min(max((z_hi - z0) / cwz, 0.0), nz - 1.0))
+    ix_first = _wrap_index(ix0, nx)
+    iy_first = _wrap_index(iy0, ny)
+    for iz in range(iz0, iz1 + 1):
+        iy = iy_first
+        for jy in range(cy):
+            base = off + (iz * ny + iy) * nx
+            ix = ix_first
+            for jx in range(cx):
+                j = head[base + ix]
+                while j >= 0:
+                    out[count] = j
+                    count += 1
+                    j = nxt[j]
+                ix += 1
+                if ix == nx:
+                    ix = 0
+            iy += 1
+            if iy == ny:
+                iy = 0
     return count
 
 

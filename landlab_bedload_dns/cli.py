@@ -82,6 +82,9 @@ def _bed(args):
     return 0
 
 
+_SCRIPTS = {"validation", "paired"}
+
+
 def benchmark_dir():
     """The ``benchmarks/`` folder of the source tree this package runs from (editable installs)."""
     import pathlib
@@ -93,9 +96,9 @@ def _bench(args):
     import importlib.util
 
     folder = benchmark_dir()
-    # validation.py is a sweep driven by its own arguments: run it as a script
-    available = (sorted(p.stem for p in folder.glob("*.py") if p.stem != "validation" and not p.stem.startswith("_"))
-                 if folder.is_dir() else [])
+    # validation.py (a sweep) and paired.py (its comparison) take their own arguments: run them as scripts
+    available = (sorted(p.stem for p in folder.glob("*.py")
+                        if p.stem not in _SCRIPTS and not p.stem.startswith("_")) if folder.is_dir() else [])
     if not available:
         raise ValueError(f"no benchmarks found in {folder}: bedload-dns bench runs from a source checkout "
                          "(pip install -e .)")

@@ -41,7 +41,7 @@ from numba import njit
 from scipy.signal import lfilter
 
 from ._validation import finite, finite_array, non_negative, positive, positive_int
-from .cells import CellList, cell_query, cell_query_box
+from .cells import CellList, cell_query, cell_query_upstream
 from .contacts import min_image
 from .states import FIXED, FREE, REST
 from .unmanaged import njit_uncounted
@@ -185,7 +185,7 @@ def shelter_at(z, row, off, nterm):
 
 @njit(cache=True)
 def shelter_terms(i, pos, radii, state, length, width, levels, cz0, head, nxt, buf, z_lo, s0, eta_s, decay,
-                  reach, r_max, row, off, kmax):
+                  reach, row, off, kmax):
     """Write the ``kmax`` strongest sheltering terms of grain ``i`` into ``row[off:]``.
 
     Upstream grains ``j`` (periodic) with ``0 < x_i - x_j <= reach D_j``, lateral
@@ -193,9 +193,8 @@ def shelter_terms(i, pos, radii, state, length, width, levels, cz0, head, nxt, b
     reaches) count; free-flying grains do not.  Returns the number written.
     """
     ri = radii[i]
-    ext = reach * r_max          # half of the longest upstream reach, reach * D_max
-    # the strip upstream: 0 < dx <= reach D_j <= 2 ext, |dy| < r_i + r_j (the query widens by r_j)
-    n = cell_query_box(levels, cz0, head, nxt, pos[i, 0] - ext, pos[i, 1], ext, ri, z_lo, 1e300, buf)
+    # the strip upstream: 0 < dx <= reach D_j, |dy| < r_i + r_j (the query widens by r_j)
+    n = cell_query_upstream(levels, cz0, head, nxt, pos[i, 0], pos[i, 1], reach, ri, z_lo, 1e300, buf)
     count = 0
     for q in range(n):
         j = buf[q]
@@ -258,7 +257,7 @@ def shelter_factor(bed, grain, z, s0=0.0, eta_s=0.5, decay=2.0, reach=5.0):
     buf = np.empty(bed.n_grains, dtype=np.int64)
     k = shelter_terms(grain, bed.positions, bed.radii, bed.state, bed.length, bed.width, cl.levels, cl.z0,
                       cl.head, cl.next, buf, float(z.min()), float(s0), float(eta_s), float(decay),
-                      float(reach), float(bed.radii.max()), row, 0, bed.n_grains)
+                      float(reach), row, 0, bed.n_grains)
     return np.array([shelter_at(zz, row, 0, k) for zz in z])
 
 

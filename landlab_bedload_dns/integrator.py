@@ -1768,34 +1768,39 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
 
 
 @njit(cache=True)
-def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, r_max, row, off):
+def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, row, off):
     """Sheltering terms of grain ``i`` into ``row[off:]``; returns their number."""
     r = gconst[i, G_R]
     z_lo = max(pos[i, 2] - r, par[P_ZD] + par[P_Z0])
     return shelter_terms(i, pos, gconst[:, G_R], state, length, width, levels, z0, head, nxt, buf, z_lo,
-                         par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], r_max, row, off, SHELTER_TERMS)
+                         par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], row, off, SHELTER_TERMS)
 
 
 @njit(cache=True)
-def shelter_neighbourhood(changed, pos, par, levels, z0, head, nxt, r_max, near):
-    """Mark in ``near`` every grain whose sheltering a grain of ``changed`` can affect.
+def shelter_neighbourhood(changed, old_pos, pos, gconst, par, levels, z0, head, nxt, near):
+    """Mark in ``near`` every grain whose sheltering a grain of ``changed`` can affect, and those grains.
 
     Grain ``i`` is sheltered by upstream grains ``j`` with
-    ``0 < x_i - x_j <= reach D_j <= 2 reach r_max`` and ``|y_i - y_j| < r_i + r_j``
-    (``shelter_terms``): the strip downstream of ``j`` is marked.
+    ``0 < x_i - x_j <= reach D_j`` and ``|y_i - y_j| < r_i + r_j``
+    (``shelter_terms``): the strip downstream of ``j`` is marked, at the place
+    it had at the last refresh (``old_pos``) and at the place it has now.
     """
     buf = np.empty(pos.shape[0], dtype=np.int64)
-    ext = par[P_REACH] * r_max
     for q in range(changed.shape[0]):
         j = changed[q]
-        n = cell_query_box(levels, z0, head, nxt, pos[j, 0] + ext, pos[j, 1], ext, r_max, -1e300, 1e300, buf)
-        for a in range(n):
-            near[buf[a]] = True
+        near[j] = True
+        rj = gconst[j, G_R]
+        ext = par[P_REACH] * rj          # half the strip's length, reach D_j / 2
+        for place in (old_pos, pos):
+            # the query widens the strip by the largest radius of each size class: r_i is covered
+            n = cell_query_box(levels, z0, head, nxt, place[j, 0] + ext, place[j, 1], ext, rj, -1e300, 1e300, buf)
+            for a in range(n):
+                near[buf[a]] = True
 
 
 @njit(cache=True)
-def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width, levels, z0, head, nxt, r_max,
-                    dirty, dirty_list, ndirty, near):
+def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width, levels, z0, head, nxt, dirty,
+                    dirty_list, ndirty, near):
     """Bring the exposure and sheltering of stationary grains up to date.
 
     REST grains whose forcing changed (exposure, sheltering, or the datum when
@@ -1819,7 +1824,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
             gconst[i, G_EXPOSED] = e
             changed = True
         if state[i] == REST and e > 0.0 and sheltered and (near[i] or changed or math.isnan(gconst[i, G_SX])):
-            k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, r_max, tmp, 0)
+            k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, tmp, 0)
             if k != int(gconst[i, G_NSHEL]):
                 changed = True
             else:
@@ -2221,8 +2226,13 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
              np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
-             np.zeros((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)))
-    own_2i = (np.full((n + n_earlier + 1, N_TRAJ_I), -1, dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)))
+    own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+    # a row per grain, cleared; the rows of earlier stretches are written before they are read
+    # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
+    own_2[3][:n] = 0.0
+    own_2i[0][:n] = -1
+    own_2i[0][-1] = -1
     own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
@@ -2253,7 +2263,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 if dx * dx + dy * dy + dz * dz < (_SHELTER_MOVE * 2.0 * gconst[i, G_R]) ** 2:
                     continue
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
-                                                     nxt, buf, r_max, gconst[i], G_SHEL)
+                                                     nxt, buf, gconst[i], G_SHEL)
                 gconst[i, G_FC_EPOCH] = 0.0         # its kept force had the old sheltering
                 gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
         if par[P_RETEST_ALL] > 0.0:         # the skip of unchanged resting grains switched off

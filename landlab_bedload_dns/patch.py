@@ -332,13 +332,13 @@ class Patch:
         near = np.ones(bed.n_grains, dtype=bool)
         if not moved and changed is not None:
             near[:] = False
-            kern.shelter_neighbourhood(changed, bed.positions, self._par, c.levels, c.z0, c.head, c.next,
-                                       self._r_max, near)
+            kern.shelter_neighbourhood(changed, self._refresh_positions, bed.positions, self._gconst, self._par,
+                                       c.levels, c.z0, c.head, c.next, near)
         self._refresh_positions = bed.positions.copy()
         self._refresh_state = bed.state.copy()
         return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
-                                    bed.width, c.levels, c.z0, c.head, c.next, self._r_max, self._dirty,
-                                    self._dirty_list, self._ndirty, near)
+                                    bed.width, c.levels, c.z0, c.head, c.next, self._dirty, self._dirty_list,
+                                    self._ndirty, near)
 
     def _setup_turbulence(self):
         """(Re)start the forcing record at the present time."""

@@ -17,3 +17,32 @@ def test_bench_names_the_available_benchmarks(capsys):
     err = capsys.readouterr().err
     assert "no_such_benchmark" in err and "component" in err
     assert (benchmark_dir() / "component.py").is_file()
+
+
+def test_paired_comparison_of_validation_runs(tmp_path, capsys):
+    """benchmarks/paired.py: ratio of means and the paired difference over its standard error."""
+    import csv
+    import importlib.util
+    import math
+
+    spec = importlib.util.spec_from_file_location("paired", benchmark_dir() / "paired.py")
+    paired = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paired)
+    fields = ["shields", "seed", "q_star", "wall_s", "grain_substeps", "pocket_median_d50"]
+    # per-bed differences 0.1, 0.3, 0.2: mean 0.2, sd 0.1, s.e. 0.1 / sqrt(3)
+    runs = {"ref.csv": [(0.1, 1, 1.0, 9.0, 40, 40.0), (0.1, 2, 2.0, 3.0, 40, 41.0), (0.1, 3, 3.0, 3.0, 40, 42.0)],
+            "new.csv": [(0.1, 1, 1.1, 9.0, 10, 41.0), (0.1, 2, 2.3, 1.0, 10, 41.0), (0.1, 3, 3.2, 1.0, 10, 42.0)]}
+    for name, rows in runs.items():
+        with open(tmp_path / name, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(fields)
+            w.writerows(rows)
+    row, = paired.paired_rows(paired.read_runs(tmp_path / "ref.csv", skip_first=True),
+                              paired.read_runs(tmp_path / "new.csv", skip_first=True))
+    assert math.isclose(row["ratio_of_means"], 6.6 / 6.0)
+    assert math.isclose(row["diff_over_se"], 0.2 / (0.1 / math.sqrt(3.0)))
+    assert row["wall_ratio"] == 3.0                 # the first (compiling) run left out
+    assert row["substep_ratio"] == 4.0
+    assert math.isclose(row["pocket_shift"], 1.0 / 3.0)
+    paired.main([str(tmp_path / "ref.csv"), str(tmp_path / "new.csv")])
+    assert "| 0.1 | 3 |" in capsys.readouterr().out

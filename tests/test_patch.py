@@ -116,6 +116,45 @@ def test_incremental_flow_refresh_equals_a_full_one():
     np.testing.assert_array_equal(patch._dirty, full._dirty)
 
 
+def test_sheltering_refresh_sees_where_a_sheltering_grain_was():
+    """A grain that leaves the place from which it sheltered another: the other's sheltering is recomputed.
+
+    The strongest sheltering grain of a resting grain is moved to just downstream of it; sheltering
+    recomputed around the grains that changed (``shelter_neighbourhood``) must give what recomputing
+    every grain gives.  It fails when only the strip downstream of the new place is searched.
+    """
+    from landlab_bedload_dns import integrator as kern
+    from landlab_bedload_dns.cells import cell_move
+
+    bed = GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=3)
+    patch = Patch(bed, shields=0.06, seed=2)
+    b, g, c = patch.bed, patch._gconst, patch._cells
+    i = next(k for k in np.argsort(-g[:, kern.G_NSHEL]) if b.state[k] == 1 and g[k, kern.G_EXPOSED] > 0)
+    before = g[i].copy()
+    terms = g[i, kern.G_SHEL:kern.G_SHEL + 3 * int(g[i, kern.G_NSHEL])].reshape(-1, 3)
+    top = terms[np.argmax(terms[:, 2]), 0]          # the top of the strongest sheltering grain
+    j = int(np.argmin(np.abs(b.positions[:, 2] + b.radii - top)))
+    old = b.positions.copy()
+    cell_move(c.levels, c.z0, c.head, c.next, c.grain_class, b.positions, j,
+              (b.positions[i, 0] + 0.005) % b.length, b.positions[j, 1], b.positions[j, 2])
+    exposed = g[:, kern.G_EXPOSED] > 0
+    out = {}
+    for name in ("neighbourhood", "every grain"):
+        gc, dirty, dirty_list, ndirty = g.copy(), patch._dirty.copy(), patch._dirty_list.copy(), patch._ndirty.copy()
+        near = np.ones(b.n_grains, dtype=bool)
+        if name == "neighbourhood":
+            near[:] = False
+            kern.shelter_neighbourhood(np.array([j]), old, b.positions, gc, patch._par, c.levels, c.z0, c.head,
+                                       c.next, near)
+        queued = kern.refresh_forcing(exposed, False, b.positions, b.state, gc, patch._par, b.length, b.width,
+                                      c.levels, c.z0, c.head, c.next, dirty, dirty_list, ndirty, near)
+        out[name] = (queued, gc, dirty)
+    assert out["neighbourhood"][0] == out["every grain"][0]
+    np.testing.assert_array_equal(out["neighbourhood"][1], out["every grain"][1])
+    np.testing.assert_array_equal(out["neighbourhood"][2], out["every grain"][2])
+    assert not np.array_equal(out["every grain"][1][i, kern.G_SHEL:], before[kern.G_SHEL:])     # it changed
+
+
 @pytest.mark.parametrize("turbulence, advection", [(None, np.inf), ("synthetic", np.inf), ("synthetic", 0.5)])
 @pytest.mark.parametrize("first", [0.001, 0.037])
 def test_a_run_split_anywhere_equals_one_run(turbulence, advection, first):
