@@ -84,10 +84,24 @@ def shear_velocity_from_shields(shields, d50, rho_s=2650.0, rho=1000.0, g=9.81):
 
 # ------------------------------------------------------------------ datum
 @njit_uncounted
-def _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf):
-    """Whether no other candidate grain covers the top point of candidate grain ``i``."""
+def highest_centre(positions, mask):
+    """The highest centre ``z`` of the grains in ``mask`` (-inf when none): no query needs to look above it."""
+    z = -math.inf
+    for i in range(positions.shape[0]):
+        if mask[i] and positions[i, 2] > z:
+            z = positions[i, 2]
+    return z
+
+
+@njit_uncounted
+def _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf, z_cap):
+    """Whether no other candidate grain covers the top point of candidate grain ``i``.
+
+    ``z_cap``: the highest centre of a candidate (:func:`highest_centre`); the
+    column above it holds none, and is not searched.
+    """
     top = positions[i, 2] + radii[i]
-    cnt = cell_query(levels, z0, head, nxt, positions[i, 0], positions[i, 1], 0.0, top, 1e300, buf)
+    cnt = cell_query(levels, z0, head, nxt, positions[i, 0], positions[i, 1], 0.0, top, z_cap, buf)
     for q in range(cnt):
         j = buf[q]
         if j == i or not candidates[j]:
@@ -106,9 +120,11 @@ def _surface_kernel(positions, radii, candidates, length, width, levels, z0, hea
     n = positions.shape[0]
     buf = np.empty(n, dtype=np.int64)
     surface = np.zeros(n, dtype=np.bool_)
+    z_cap = highest_centre(positions, candidates)
     for i in range(n):
         if candidates[i]:
-            surface[i] = _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf)
+            surface[i] = _is_surface(i, positions, radii, candidates, length, width, levels, z0, head, nxt, buf,
+                                     z_cap)
     return surface
 
 
@@ -135,10 +151,11 @@ def _surface_update(surface, changed, old_positions, positions, radii, candidate
             cnt = cell_query(levels, z0, head, nxt, x, y, radii[j], -1e300, 1e300, buf)
             for c in range(cnt):
                 again[buf[c]] = True
+    z_cap = highest_centre(positions, candidates)
     for i in range(n):
         if again[i]:
             surface[i] = candidates[i] and _is_surface(i, positions, radii, candidates, length, width, levels, z0,
-                                                       head, nxt, buf)
+                                                       head, nxt, buf, z_cap)
     return surface
 
 
@@ -185,16 +202,18 @@ def shelter_at(z, row, off, nterm):
 
 @njit(cache=True)
 def shelter_terms(i, pos, radii, state, length, width, levels, cz0, head, nxt, buf, z_lo, s0, eta_s, decay,
-                  reach, row, off, kmax):
+                  reach, row, off, kmax, z_cap):
     """Write the ``kmax`` strongest sheltering terms of grain ``i`` into ``row[off:]``.
 
     Upstream grains ``j`` (periodic) with ``0 < x_i - x_j <= reach D_j``, lateral
     overlap ``w > 0`` and a top above ``z_lo`` (the lowest point of ``i`` the flow
-    reaches) count; free-flying grains do not.  Returns the number written.
+    reaches) count; free-flying grains do not.  ``z_cap`` bounds the centres of
+    the grains that can count (:func:`highest_centre` of those not flying).
+    Returns the number written.
     """
     ri = radii[i]
     # the strip upstream: 0 < dx <= reach D_j, |dy| < r_i + r_j (the query widens by r_j)
-    n = cell_query_upstream(levels, cz0, head, nxt, pos[i, 0], pos[i, 1], reach, ri, z_lo, 1e300, buf)
+    n = cell_query_upstream(levels, cz0, head, nxt, pos[i, 0], pos[i, 1], reach, ri, z_lo, z_cap, buf)
     count = 0
     for q in range(n):
         j = buf[q]
@@ -257,7 +276,7 @@ def shelter_factor(bed, grain, z, s0=0.0, eta_s=0.5, decay=2.0, reach=5.0):
     buf = np.empty(bed.n_grains, dtype=np.int64)
     k = shelter_terms(grain, bed.positions, bed.radii, bed.state, bed.length, bed.width, cl.levels, cl.z0,
                       cl.head, cl.next, buf, float(z.min()), float(s0), float(eta_s), float(decay),
-                      float(reach), row, 0, bed.n_grains)
+                      float(reach), row, 0, bed.n_grains, highest_centre(bed.positions, bed.state != FREE))
     return np.array([shelter_at(zz, row, 0, k) for zz in z])
 
 

@@ -1768,12 +1768,25 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
 
 
 @njit(cache=True)
-def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, row, off):
-    """Sheltering terms of grain ``i`` into ``row[off:]``; returns their number."""
+def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, row, off, z_cap):
+    """Sheltering terms of grain ``i`` into ``row[off:]``; returns their number.
+
+    ``z_cap``: the highest centre of a grain that is not flying (:func:`sheltering_cap`).
+    """
     r = gconst[i, G_R]
     z_lo = max(pos[i, 2] - r, par[P_ZD] + par[P_Z0])
     return shelter_terms(i, pos, gconst[:, G_R], state, length, width, levels, z0, head, nxt, buf, z_lo,
-                         par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], row, off, SHELTER_TERMS)
+                         par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], row, off, SHELTER_TERMS, z_cap)
+
+
+@njit_uncounted
+def sheltering_cap(pos, state):
+    """The highest centre of a grain that can shelter another (any but a free-flying one)."""
+    z = -math.inf
+    for i in range(pos.shape[0]):
+        if state[i] != FREE and pos[i, 2] > z:
+            z = pos[i, 2]
+    return z
 
 
 @njit(cache=True)
@@ -1814,6 +1827,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     buf = np.empty(n, dtype=np.int64)
     tmp = np.empty(3 * SHELTER_TERMS)
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
+    z_cap = sheltering_cap(pos, state)
     queued = 0
     for i in range(n):
         if not is_stationary(state[i]):
@@ -1824,7 +1838,8 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
             gconst[i, G_EXPOSED] = e
             changed = True
         if state[i] == REST and e > 0.0 and sheltered and (near[i] or changed or math.isnan(gconst[i, G_SX])):
-            k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, tmp, 0)
+            k = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, tmp, 0,
+                                z_cap)
             if k != int(gconst[i, G_NSHEL]):
                 changed = True
             else:
@@ -2255,6 +2270,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         if par[P_AMP] != 0.0:
             update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
         if sheltered:
+            z_cap = math.nan            # worked out for the first grain that needs it
             for q in range(nmov[0]):
                 i = moving[q]
                 dx = min_image(pos[i, 0] - gconst[i, G_SX], length)
@@ -2262,8 +2278,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 dz = pos[i, 2] - gconst[i, G_SZ]
                 if dx * dx + dy * dy + dz * dz < (_SHELTER_MOVE * 2.0 * gconst[i, G_R]) ** 2:
                     continue
+                if math.isnan(z_cap):
+                    z_cap = sheltering_cap(pos, state)
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
-                                                     nxt, buf, gconst[i], G_SHEL)
+                                                     nxt, buf, gconst[i], G_SHEL, z_cap)
                 gconst[i, G_FC_EPOCH] = 0.0         # its kept force had the old sheltering
                 gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
         if par[P_RETEST_ALL] > 0.0:         # the skip of unchanged resting grains switched off
