@@ -113,7 +113,10 @@ class PhysicsOptions:
         0 (default): the paper's frictionless rebound; 0.5: the friction of
         the YADE comparison (benchmarks/README.md) [option].
     substep_fraction : float
-        ``c``: a grain moves at most ``c D_min`` per sub-step.
+        ``c``: a grain moves at most ``c D_min`` per sub-step (0.05, PHYSICS.md
+        §5).  0.2 costs 2.7-3.5x fewer grain-sub-steps on the reference bed but
+        raises q* by 7-15 % at tau* = 0.1-0.3 (six beds, 1.4-1.7 standard
+        errors; benchmarks/README.md, "Sub-step fraction").
     max_substeps : int
         A step that would need more sub-steps is refused with an error.
     moving_contacts : {"paths", "wait"}
