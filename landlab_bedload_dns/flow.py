@@ -85,7 +85,13 @@ def shear_velocity_from_shields(shields, d50, rho_s=2650.0, rho=1000.0, g=9.81):
 # ------------------------------------------------------------------ datum
 @njit_uncounted
 def highest_centre(positions, mask):
-    """The highest centre ``z`` of the grains in ``mask`` (-inf when none): no query needs to look above it."""
+    """The highest centre ``z`` of the grains in ``mask`` (-inf when none): no query needs to look above it.
+
+    Examples
+    --------
+    >>> highest_centre(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 3.0]]), np.array([True, False]))
+    1.0
+    """
     z = -math.inf
     for i in range(positions.shape[0]):
         if mask[i] and positions[i, 2] > z:

@@ -52,7 +52,7 @@ from .contacts import (
     unit,
     wrap_coordinate,
 )
-from .flow import FLOW_LOG_LAW, SHELTER_TERMS, profile_velocity, shelter_at, shelter_terms
+from .flow import FLOW_LOG_LAW, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
@@ -1771,22 +1771,14 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
 def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head, nxt, buf, row, off, z_cap):
     """Sheltering terms of grain ``i`` into ``row[off:]``; returns their number.
 
-    ``z_cap``: the highest centre of a grain that is not flying (:func:`sheltering_cap`).
+    ``z_cap``: the highest centre of a grain that can shelter another, one that is not flying
+    (``highest_centre(pos, state != FREE)``).
     """
     r = gconst[i, G_R]
     z_lo = max(pos[i, 2] - r, par[P_ZD] + par[P_Z0])
     return shelter_terms(i, pos, gconst[:, G_R], state, length, width, levels, z0, head, nxt, buf, z_lo,
                          par[P_S0], par[P_ETA_S], par[P_DECAY], par[P_REACH], row, off, SHELTER_TERMS, z_cap)
 
-
-@njit_uncounted
-def sheltering_cap(pos, state):
-    """The highest centre of a grain that can shelter another (any but a free-flying one)."""
-    z = -math.inf
-    for i in range(pos.shape[0]):
-        if state[i] != FREE and pos[i, 2] > z:
-            z = pos[i, 2]
-    return z
 
 
 @njit(cache=True)
@@ -1827,7 +1819,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     buf = np.empty(n, dtype=np.int64)
     tmp = np.empty(3 * SHELTER_TERMS)
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
-    z_cap = sheltering_cap(pos, state)
+    z_cap = highest_centre(pos, state != FREE)
     queued = 0
     for i in range(n):
         if not is_stationary(state[i]):
@@ -2279,7 +2271,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 if dx * dx + dy * dy + dz * dz < (_SHELTER_MOVE * 2.0 * gconst[i, G_R]) ** 2:
                     continue
                 if math.isnan(z_cap):
-                    z_cap = sheltering_cap(pos, state)
+                    z_cap = highest_centre(pos, state != FREE)
                 gconst[i, G_NSHEL] = compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
                                                      nxt, buf, gconst[i], G_SHEL, z_cap)
                 gconst[i, G_FC_EPOCH] = 0.0         # its kept force had the old sheltering
