@@ -138,8 +138,9 @@ class PhysicsOptions:
         the step take that one sub-step, after the others' sub-steps; in
         those they stand where they are, exchange impulses when met and
         join the others from then on (with ``moving_contacts="paths"``
-        only).  1.2-2.3x faster on the reference bed at tau* = 0.1-0.2, q*
-        within the scatter of realisations (docs/validation.md, 1e).
+        only).  1.2-2.3x faster on the reference bed at tau* = 0.1-0.2, but
+        q* 5-26 % higher at tau* = 0.1-0.3 over six beds (1.6-2.7 standard
+        errors; docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
