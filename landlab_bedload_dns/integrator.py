@@ -153,8 +153,9 @@ _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary con
 # substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
 # c D_min takes one sub-step of the step (1: three-bed means of q* 1.13-1.55x the shared rate's at
 # tau* = 0.15-0.3 on the reference bed; 0.25, with grains in reach of a fast one kept off the slow
-# rate (mark_slow_movers): 0.92-1.13x, within the scatter of the realisations; docs/validation.md 1e)
-_SLOW_TRAVEL = 0.25
+# rate (mark_slow_movers): six-bed means 1.05-1.26x at tau* = 0.1-0.3; 0.1: 0.98-0.99x at tau* =
+# 0.1-0.2, within 0.8 standard errors, at 1.2-1.6x less wall time than one rate; docs/validation.md 1e)
+_SLOW_TRAVEL = 0.1
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
@@ -2293,7 +2294,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             end_run((own_i, own_f, own_2, own_2i, own_b), par)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
-        # two rates: grains that one sub-step of the whole step keeps within c D_min / 4,
+        # two rates: grains that one sub-step of the whole step keeps within c D_min / 10,
         # and that no fast grain can reach, take that one, after the others' sub-steps
         n_slow = 0
         if two_rate and n_sub > 1:

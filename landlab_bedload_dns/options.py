@@ -133,14 +133,14 @@ class PhysicsOptions:
     substep_rates : {"shared", "two_rate"}
         ``"shared"`` (default): every moving grain takes the sub-steps the
         fastest one needs.  ``"two_rate"``: the grains that one sub-step of
-        the whole step keeps within ``c D_min / 4`` (from their velocity and
+        the whole step keeps within ``c D_min / 10`` (from their velocity and
         force at the step's start) and that no fast grain can reach within
         the step take that one sub-step, after the others' sub-steps; in
         those they stand where they are, exchange impulses when met and
         join the others from then on (with ``moving_contacts="paths"``
-        only).  1.2-2.3x faster on the reference bed at tau* = 0.1-0.2, but
-        q* 5-26 % higher at tau* = 0.1-0.3 over six beds (1.6-2.7 standard
-        errors; docs/validation.md, 1e).
+        only).  1.2-1.6x faster on the reference bed at tau* = 0.1-0.2, q*
+        within 0.8 standard errors of the shared rate's over six beds there
+        (with ``c D_min / 4`` it was 5-26 % higher; docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
