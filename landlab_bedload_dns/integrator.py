@@ -153,8 +153,8 @@ _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary con
 # substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
 # c D_min takes one sub-step of the step (1: three-bed means of q* 1.13-1.55x the shared rate's at
 # tau* = 0.15-0.3 on the reference bed; 0.25, with grains in reach of a fast one kept off the slow
-# rate (mark_slow_movers): six-bed means 1.05-1.26x at tau* = 0.1-0.3; 0.1: 0.98-0.99x at tau* =
-# 0.1-0.2, within 0.8 standard errors, at 1.2-1.6x less wall time than one rate; docs/validation.md 1e)
+# rate (mark_slow_movers): six-bed means 1.05-1.26x at tau* = 0.1-0.3; 0.1: 0.98-1.07x at tau* =
+# 0.06-0.3, within 1.3 standard errors, at 1.2-1.6x less wall time than one rate; docs/validation.md 1e)
 _SLOW_TRAVEL = 0.1
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far

@@ -138,9 +138,10 @@ class PhysicsOptions:
         the step take that one sub-step, after the others' sub-steps; in
         those they stand where they are, exchange impulses when met and
         join the others from then on (with ``moving_contacts="paths"``
-        only).  1.2-1.6x faster on the reference bed at tau* = 0.1-0.2, q*
-        within 0.8 standard errors of the shared rate's over six beds there
-        (with ``c D_min / 4`` it was 5-26 % higher; docs/validation.md, 1e).
+        only).  1.2-1.6x faster on the reference bed at tau* = 0.1-0.2; over
+        six beds q* 0.98-1.07x the shared rate's at tau* = 0.06-0.3, within
+        1.3 standard errors (with ``c D_min / 4`` it was 5-26 % higher;
+        docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
