@@ -1797,7 +1797,10 @@ def shelter_neighbourhood(changed, old_pos, pos, gconst, par, levels, z0, head, 
         near[j] = True
         rj = gconst[j, G_R]
         ext = par[P_REACH] * rj          # half the strip's length, reach D_j / 2
-        for place in (old_pos, pos):
+        moved = old_pos[j, 0] != pos[j, 0] or old_pos[j, 1] != pos[j, 1] or old_pos[j, 2] != pos[j, 2]
+        # the new place, and the old one if it moved (not: it only changed state)
+        for k in range(2 if moved else 1):
+            place = pos if k == 0 else old_pos
             # the query widens the strip by the largest radius of each size class: r_i is covered
             n = cell_query_box(levels, z0, head, nxt, place[j, 0] + ext, place[j, 1], ext, rj, -1e300, 1e300, buf)
             for a in range(n):
@@ -1820,7 +1823,7 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     buf = np.empty(n, dtype=np.int64)
     tmp = np.empty(3 * SHELTER_TERMS)
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
-    z_cap = highest_centre(pos, state != FREE)
+    z_cap = highest_centre(pos, state != FREE) if sheltered else math.inf
     queued = 0
     for i in range(n):
         if not is_stationary(state[i]):
