@@ -10,7 +10,13 @@ low stage (tau* = 0.05), steady and with the synthetic record (A = 1), 0.3 s aft
 - resting grains are re-tested only when their forcing or supports change
   (``unchanged_resting=False``: every resting grain re-tested every step).
 
-Both are exact in intent; re-testing every resting grain also re-tests them in another order
+A third rule is exact to the last bit and pays where grains move, so it runs at tau* = 0.1 and 0.2
+(A = 1, 0.2 s after a 0.1 s spin-up, each case twice, the faster kept):
+
+- the moving grains' neighbour lists, made once a step (``Patch.set_skips(neighbour_lists=False)``:
+  every neighbour query of a sub-step is a cell query).
+
+The first two are exact in intent; re-testing every resting grain also re-tests them in another order
 within a step, and a grain's start can change its neighbours' supports, so results then differ by
 more than round-off and are compared with the run's standard error.  The share of the run spent
 on the resting and buried bed is estimated from the cost of one REST test (from the every-step
@@ -79,6 +85,37 @@ def patch_rows(quick):
     return rows
 
 
+def neighbour_rows(quick):
+    size, layers, spin, window = ((16, 8), 2, 0.02, 0.03) if quick else ((40, 20), 4, 0.1, 0.2)
+    bed = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5,
+                           layers=layers, seed=1)
+    rows = []
+    for shields in (0.1, 0.2):
+        spun = Patch(bed, shields=shields, turbulence="synthetic", seed=1)
+        spun.run(duration=spin)
+        runs = {}
+        for on in (True, False, True, False):
+            p = copy.deepcopy(spun)
+            p.set_skips(neighbour_lists=on)
+            t0 = time.perf_counter()
+            res = p.run(duration=window)
+            wall = time.perf_counter() - t0
+            if on not in runs or wall < runs[on][0]:
+                runs[on] = (wall, res, p)
+        wall1, res1, p1 = runs[True]
+        for on, (wall, res, p) in runs.items():
+            same = np.array_equal(p.bed.positions, p1.bed.positions) and np.array_equal(res.flux_series,
+                                                                                      res1.flux_series)
+            d = res.diagnostics
+            rows.append({"level": "patch", "flow": f"tau* = {shields}, A = 1 synthetic",
+                         "case": "neighbour lists on" if on else "neighbour lists off (cell queries)",
+                         "wall_s": wall, "ratio": wall / wall1, "retests": d["rest_retests"],
+                         "q_star": res.einstein_number, "q_star_se": res.einstein_stderr, "identical": same,
+                         "dq_in_se": (res.einstein_number - res1.einstein_number) / max(res1.einstein_stderr, 1e-300),
+                         "listed_queries": d["neighbour_queries_listed"], "cell_queries": d["neighbour_queries_cells"]})
+    return rows
+
+
 def channel(shape, depth_low, depth_high, slope=0.0165 / 2, pool_slope=None):
     """A channel; with ``pool_slope`` the downstream half is that flat (a pool below threshold)."""
     grid = RasterModelGrid(shape, xy_spacing=5.0)
@@ -137,7 +174,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="small scenes, for the test that keeps this alive")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")          # small patches warn; the tables say what they are
-    rows = patch_rows(args.quick)
+    rows = patch_rows(args.quick) + neighbour_rows(args.quick)
     print("| flow | case | wall (s) | wall / all skips on | REST re-tests | q* (+- s.e.) | identical bed | "
           "q* change in s.e. |")
     print("|---|---|---|---|---|---|---|---|")
@@ -146,6 +183,11 @@ def main(argv=None):
             continue
         print(f"| {r['flow']} | {r['case']} | {r['wall_s']:.2f} | {r['ratio']:.2f} | {r['retests']} | "
               f"{r['q_star']:.4g} +- {r['q_star_se']:.2g} | {r['identical']} | {r['dq_in_se']:+.1f} |")
+    print()
+    for r in rows:
+        if "listed_queries" in r:
+            print(f"{r['flow']}, {r['case']}: {r['listed_queries']} neighbour queries from the lists, "
+                  f"{r['cell_queries']} by cells")
     print()
     for r in rows:
         if r["case"].startswith("resting + buried"):

@@ -54,6 +54,7 @@ from .contacts import (
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
+from .neighbours import F_CELLS, F_LISTED, build_lists, neighbours, new_lists, note_move
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
     P_AMP,
@@ -82,6 +83,7 @@ from .options import (
     P_MU_IMPACT,
     P_NU,
     P_PATHS,
+    P_NEIGHBOUR_LISTS,
     P_TWO_RATE,
     P_REACH,
     P_REST_MODEL,
@@ -119,15 +121,16 @@ N_GCONST = G_FC_F + 3
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED) = range(20)
-N_COUNTS = 20
+ C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED, C_NB_LISTED, C_NB_CELLS) = range(22)
+N_COUNTS = 22
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
                "reached_floor", "rest_retests", "substeps", "grain_substeps", "event_bisections",
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
                "waited_substeps", "pressed_pairs", "rewound_partners",
-               "carried_partners", "undone_substeps", "promoted_slow_grains")
+               "carried_partners", "undone_substeps", "promoted_slow_grains", "neighbour_queries_listed",
+               "neighbour_queries_cells")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -148,6 +151,11 @@ _LOSS = 3
 _BISECT_ITERS = 48
 _MAX_EVENTS = 16
 _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
+# neighbour lists: room for this many entries a grain, and their skin in sub-step travels
+# (c D_min): per sub-step of the step, and on top
+_NB_ENTRIES = 64
+_NB_SKIN_STEPS = 1.5
+_NB_SKIN_SUBSTEPS = 3.0
 _TOUCH_TOL = 1e-6      # relative to the grain radius: closer is a contact
 _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary contacts is at rest
 # substep_rates="two_rate": a grain whose travel over the whole step stays within this share of
@@ -570,40 +578,20 @@ def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp
 
 
 @njit_uncounted
-def within_reach(x, reach, cand, ncand, pos, gconst, length, width):
-    """Keep, in place, the candidates whose surface is within ``reach`` of ``x``; returns how many.
+def near_grains(g, tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand):
+    """The grains (in ``cand``, by index) within ``2 tol`` of its radius of grain ``g``.
 
-    A cell query returns whole cells; the grains it keeps here are all a
-    grain moving from ``x`` can meet, so the event search tests fewer.
-    """
-    k = 0
-    for q in range(ncand):
-        j = cand[q]
-        rr = reach + gconst[j, G_R]
-        dx = min_image(pos[j, 0] - x[0], length)
-        dy = min_image(pos[j, 1] - x[1], width)
-        dz = pos[j, 2] - x[2]
-        if dx * dx + dy * dy + dz * dz <= rr * rr:
-            cand[k] = j
-            k += 1
-    return k
-
-
-@njit_uncounted
-def near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand):
-    """Candidates (in ``cand``) for the grains within ``2 tol`` of its radius of grain ``g``.
-
-    Returns its centre, its radius and the number of candidates.
+    Returns its centre, its radius and their number.
     """
     x = (pos[g, 0], pos[g, 1], pos[g, 2])
     rg = gconst[g, G_R]
     reach = rg * (1.0 + 2.0 * tol)
-    return x, rg, cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+    return x, rg, neighbours(g, x, reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
 
 
 @njit_uncounted
 def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                  levels, z0, head, nxt, gclass, cand, check, moving, slot, nmov, traj_i, stamp, counts):
+                  levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts):
     """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
 
     Moving grains meet each other on their paths (:func:`path_point`), but a
@@ -635,7 +623,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
         n_next = 0
         for q in range(n_cur):
             g = check[cur + q]
-            x, rg, nc = near_grains(g, tol, pos, gconst, levels, z0, head, nxt, cand)
+            x, rg, nc = near_grains(g, tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand)
             for c in range(nc):
                 j = cand[c]
                 if j == g:
@@ -650,7 +638,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
                 else:
                     continue
                 move_to(k, (start[k, 0], start[k, 1], start[k, 2]), pos, length, width, levels, z0, head, nxt,
-                        gclass)
+                        gclass, nbl, nbf)
                 state[k] = start_i[k, 0]
                 contacts[k, 0] = start_i[k, 1]
                 contacts[k, 1] = start_i[k, 2]
@@ -673,14 +661,14 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
 
 
 @njit_uncounted
-def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo, counts):
+def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, traj, queue, qinfo, counts):
     """Put moving grain ``m`` back to ``xm``, where it was ``t_m`` before the sub-step ends, and queue it to go on.
 
     Returns False, changing nothing, when the queue is full.
     """
     if qinfo[0] >= qinfo[1]:
         return False
-    move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass)
+    move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
     traj[m, T_REM] = t_m
     queue[qinfo[0]] = m
     qinfo[0] += 1
@@ -690,15 +678,15 @@ def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj
 
 @njit_uncounted
 def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gconst, par, length, width, levels, z0,
-                  head, nxt, cand, traj, traj_i, stamp):
+                  head, nxt, nbl, nbf, cand, traj, traj_i, stamp):
     """Whether grain ``m`` at ``xm`` overlaps no grain but ``other``, nor the floor.
 
     Each grain stands where it is ``t_m`` before the sub-step ends.
     """
     r = gconst[m, G_R]
     reach = r * (1.0 + _TOUCH_TOL) + margin
-    nc = cell_query(levels, z0, head, nxt, wrap_coordinate(xm[0], length), wrap_coordinate(xm[1], width), reach,
-                    xm[2] - reach, xm[2] + reach, cand)
+    nc = neighbours(m, (wrap_coordinate(xm[0], length), wrap_coordinate(xm[1], width), xm[2]), reach, cand, pos,
+                    gconst, length, width, levels, z0, head, nxt, nbl, nbf)
     k = 0
     for q in range(nc):
         if cand[q] != other:
@@ -712,7 +700,7 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
 
 @njit_uncounted
 def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                gclass, traj, traj_i, stamp, queue, qinfo, counts):
+                gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts):
     """Grain ``i`` stands where it is, from ``t_hold`` before the end of the sub-step to the end.
 
     It holds still (a moving grain) or has stopped (at rest, or fixed on the
@@ -729,7 +717,7 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
     x = (pos[i, 0], pos[i, 1], pos[i, 2])
     r = gconst[i, G_R]
     reach = r * (1.0 + _TOUCH_TOL) + margin
-    ncand = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+    ncand = neighbours(i, x, reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
     for q in range(ncand):
         j = cand[q]
         if j == i or not on_path(j, state, traj_i, stamp) or traj[j, T_REM] >= t_hold or traj[j, T_STATIC] > 0.0:
@@ -739,7 +727,7 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
             continue
         xj, vj, t_j = path_point(j, t_hold, pos, vel, traj, traj_i, stamp, gconst, par, length, width)
         traj_i[j, TI_TOUCHED] = stamp
-        if put_back(j, xj, t_j, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo, counts):
+        if put_back(j, xj, t_j, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, traj, queue, qinfo, counts):
             start_path(j, t_j, False, pos, vel, state, contacts, traj, traj_i, stamp)
             for a in range(3):
                 traj[j, T_V + a] = vj[a]
@@ -927,8 +915,9 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
 
 
 @njit_uncounted
-def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass):
-    """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current."""
+def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf):
+    """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current (and the lists' drift)."""
+    note_move(i, x, pos, length, width, nbl, nbf)
     cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length), wrap_coordinate(x[1], width),
               x[2])
 
@@ -1350,7 +1339,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
-                  head, nxt, gclass, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
+                  head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
                   margin, traj, traj_i, stamp, queue, qinfo):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
@@ -1391,12 +1380,11 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             return LOST
         r = gconst[i, G_R]
         reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r + margin
-        ncand = cell_query(levels, z0, head, nxt, x0[0], x0[1], reach, x0[2] - reach, x0[2] + reach, cand)
-        ncand = within_reach(x0, reach, cand, ncand, pos, gconst, length, width)
+        ncand = neighbours(i, x0, reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
         code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
                                         traj, traj_i, stamp, 0.0)
         if code == 0:
-            move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass)
+            move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
             for a in range(3):
                 vel[i, a] = v1[a]
             traj[i, T_REM] = 0.0
@@ -1421,7 +1409,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         if lo == 0.0:
             counts[C_STALLED] += 1
             stalls += 1
-        move_to(i, xl, pos, length, width, levels, z0, head, nxt, gclass)
+        move_to(i, xl, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
         for a in range(3):
             vel[i, a] = vl[a]
         if lo > 0.0:
@@ -1478,7 +1466,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             log_event(events, nev, counts, t_event, i, st, new, x, -1)
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
-                                nev, ids, centres, rsum, levels, z0, head, nxt, gclass, margin, traj, traj_i, stamp,
+                                nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp,
                                 queue, qinfo):
             counts[C_WAITED] += 1
             break           # the partner moves away: wait for it, the rest of this sub-step
@@ -1489,14 +1477,14 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         counts[C_STALLED] += 1
     # it stops (rest, floor), waits or is stuck where it is for the rest of the sub-step
     stand_still(i, t_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head,
-                nxt, gclass, traj, traj_i, stamp, queue, qinfo, counts)
+                nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
     return OK
 
 
 @njit_uncounted
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
-                   head, nxt, gclass, margin, traj, traj_i, stamp, queue, qinfo):
+                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo):
     """Resolve the impact of moving grain ``i`` on grain ``m``, ``t_left`` before the sub-step ends (PHYSICS.md §4).
 
     A moving ``m`` is met where its path puts it at that time; if it has
@@ -1572,13 +1560,14 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         if on_path(m, state, traj_i, stamp):
             if m_left < t_m:
                 # m went on past the impact: back to where it was then, to go on from there
-                if put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, traj, queue, qinfo,
+                if put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, traj, queue, qinfo,
                             counts):
                     m_left = t_m
             elif m_left > t_m and path_is_clear(m, xm, vm, t_m, i, margin, pos, vel, state, contacts, gconst, par,
-                                                length, width, levels, z0, head, nxt, cand, traj, traj_i, stamp):
+                                                length, width, levels, z0, head, nxt, nbl, nbf, cand, traj, traj_i,
+                                                stamp):
                 # m has yet to get there: take it along its path to the impact, to go on from there
-                move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass)
+                move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
                 m_left = t_m
                 counts[C_CARRIED] += 1
         for a in range(3):
@@ -1605,7 +1594,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                     set_moving(g, False, moving, slot, nmov)
                     if g == m:
                         stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
-                                    levels, z0, head, nxt, gclass, traj, traj_i, stamp, queue, qinfo, counts)
+                                    levels, z0, head, nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
         if on_path(m, state, traj_i, stamp):
             start_path(m, m_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
@@ -2000,8 +1989,8 @@ def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
 
 
 @njit_uncounted
-def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, cand,
-                          moving, nmov, slow_mover, tier, pi, pj, pn, pk, plam, counts):
+def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, nbl, nbf,
+                          cand, moving, nmov, slow_mover, tier, pi, pj, pn, pk, plam, counts):
     """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
 
     Pairs of moving grains that touch and do not approach faster than their
@@ -2017,7 +2006,7 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
         i = moving[q]
         if idle_in(i, tier, slow_mover):
             continue
-        x, ri, nc = near_grains(i, r_tol, pos, gconst, levels, z0, head, nxt, cand)
+        x, ri, nc = near_grains(i, r_tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand)
         for c in range(nc):
             j = cand[c]
             if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0] or idle_in(j, tier, slow_mover):
@@ -2186,9 +2175,12 @@ def mark_slow_movers(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min
 
 
 @njit(cache=True)
-def end_run(owned, par):
-    """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off."""
+def end_run(owned, par, nbf, counts):
+    """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off,
+    count the neighbour queries."""
     hold(owned)
+    counts[C_NB_LISTED] += int(nbf[F_LISTED])
+    counts[C_NB_CELLS] += int(nbf[F_CELLS])
     par[P_FC_EPOCH] = -par[P_FC_EPOCH]
 
 
@@ -2254,6 +2246,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
     slow, listed, slow_mover = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
+    # the moving grains' neighbour lists, made anew each step (:mod:`.neighbours`)
+    own_nb = new_lists(n, _NB_ENTRIES * n, par[P_NEIGHBOUR_LISTS] > 0.0)
+    nbl, nbf = borrowed(own_nb[0]), borrowed(own_nb[1])
     n_work = 0
     stamp = 0 if paths else -1
     margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
@@ -2294,9 +2289,14 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            end_run((own_i, own_f, own_2, own_2i, own_b), par)
+            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
+        # the lists hold the grains within the skin of each moving grain's surface: what the
+        # fastest travels in the step, twice (it and its partner), and a sub-step's reach
+        skin = (_NB_SKIN_STEPS * n_sub + _NB_SKIN_SUBSTEPS) * par[P_SUBSTEP] * d_min
+        build_lists(step0 + step, moving, nmov[0], pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
+                    nbl, nbf)
         # two rates: grains that one sub-step of the whole step keeps within c D_min / 10,
         # and that no fast grain can reach, take that one, after the others' sub-steps
         n_slow = 0
@@ -2316,7 +2316,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                         slow_mover[g] = False
             counts[C_SUBSTEPS] += 1
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k, pair_lam,
+                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k, pair_lam,
                                   counts)
             nm = nmov[0]
             if paths:
@@ -2358,15 +2358,15 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     continue        # (a grain that sits out the sub-step has no path in it)
                 counts[C_GRAIN_SUBSTEPS] += 1
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
-                                     length, width, levels, z0, head, nxt, gclass, cand, moving, slot, nmov,
+                                     length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo)
                 if code != OK:
-                    end_run((own_i, own_f, own_2, own_2i, own_b), par)
+                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                              levels, z0, head, nxt, gclass, cand, check, moving, slot, nmov, traj_i, stamp, counts)
+                              levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts)
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
@@ -2391,5 +2391,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 2] = v_sum
         series[step, 3] = n_fast
         series[step, 4] = v_fast
-    end_run((own_i, own_f, own_2, own_2i, own_b), par)
+    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
     return OK, n_steps, -1

@@ -95,7 +95,8 @@ CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # 2 (2026-12-15): the kernels' parameter and per-grain tables grew (force cache, impact friction);
 # a version-1 file would load arrays of the old layout, so it is refused
 # 3 (2026-12-15): the parameter table grew again (substep_rates)
-CHECKPOINT_VERSION = 3
+# 4 (2026-12-17): and again (the neighbour-list switch)
+CHECKPOINT_VERSION = 4
 
 
 def _checkpoint_classes():

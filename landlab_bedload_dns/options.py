@@ -46,7 +46,9 @@ P_PATHS = 36
 P_FC_EPOCH = 37
 P_MU_IMPACT = 38
 P_TWO_RATE = 39
-N_PARAMS = 40
+# benchmark switch set by Patch.set_skips: the moving grains' neighbour lists (1) or cell queries only (0)
+P_NEIGHBOUR_LISTS = 40
+N_PARAMS = 41
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,4 +271,5 @@ class PhysicsOptions:
         a[P_FLUID_ACC] = 1.0 if self.fluid_acceleration else 0.0
         a[P_PATHS] = MOVING_CONTACTS[self.moving_contacts]
         a[P_TWO_RATE] = SUBSTEP_RATES[self.substep_rates]
+        a[P_NEIGHBOUR_LISTS] = 1.0
         return a

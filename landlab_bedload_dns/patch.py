@@ -44,6 +44,7 @@ from .options import (
     P_FL_T0,
     P_FLOW_KIND,
     P_INV_UC,
+    P_NEIGHBOUR_LISTS,
     P_RETEST_ALL,
     P_USTAR,
     P_Z0,
@@ -184,7 +185,7 @@ class Patch:
         if isinstance(self.turbulence, SyntheticTurbulence):
             self._setup_turbulence()
 
-    def set_skips(self, buried=True, unchanged_resting=True):
+    def set_skips(self, buried=True, unchanged_resting=True, neighbour_lists=True):
         """Switch the exact work-saving skips on or off (for the skip-savings benchmark).
 
         Parameters
@@ -195,12 +196,17 @@ class Patch:
         unchanged_resting : bool
             A resting grain is re-tested only when its forcing or supports
             changed; off: every resting grain is re-tested every step.
+        neighbour_lists : bool
+            The moving grains' queries for their neighbours within a step
+            filter a list made at its start (:mod:`.neighbours`); off: each
+            is a cell query.
 
-        Both skips are exact: switching them off changes the cost, not the
-        result.
+        The skips are exact: switching them off changes the cost, not the
+        result (to the last bit for ``neighbour_lists``).
         """
         self._skip_buried = bool(buried)
         self._par[P_RETEST_ALL] = 0.0 if unchanged_resting else 1.0
+        self._par[P_NEIGHBOUR_LISTS] = 1.0 if neighbour_lists else 0.0
         if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
             self._update_flow(first=True)
 
