@@ -32,7 +32,7 @@ import warnings
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import P_Z0
+from landlab_bedload_dns.options import P_Z0, PhysicsOptions
 from _results import write_rows
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -75,7 +75,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="one stage, short windows")
     parser.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                         help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
-    parser.add_argument("--substep-rates", default="shared", choices=["shared", "two_rate"],
+    parser.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=["shared", "two_rate"],
                         help="the package's PhysicsOptions.substep_rates (two_rate: yade_compare_paths_two_rate.csv)")
     args = parser.parse_args(argv)
     if shutil.which("yade") is None:

@@ -132,18 +132,21 @@ class PhysicsOptions:
         overlaps one it separates from waits for the rest of the sub-step:
         faster at high stage, but dense moving layers stall and q* saturates
         below the published relations from tau* = 0.2 (docs/validation.md).
-    substep_rates : {"shared", "two_rate"}
-        ``"shared"`` (default): every moving grain takes the sub-steps the
-        fastest one needs.  ``"two_rate"``: the grains that one sub-step of
-        the whole step keeps within ``c D_min / 10`` (from their velocity and
-        force at the step's start) and that no fast grain can reach within
-        the step take that one sub-step, after the others' sub-steps; in
-        those they stand where they are, exchange impulses when met and
-        join the others from then on (with ``moving_contacts="paths"``
-        only).  1.2-1.6x faster on the reference bed at tau* = 0.1-0.2; over
-        six beds q* 0.98-1.07x the shared rate's at tau* = 0.06-0.3, within
-        1.3 standard errors (with ``c D_min / 4`` it was 5-26 % higher;
-        docs/validation.md, 1e).
+    substep_rates : {"two_rate", "shared"}
+        ``"two_rate"`` (default since 2026-12-17): the grains that one
+        sub-step of the whole step keeps within ``c D_min / 10`` (from their
+        velocity and force at the step's start) and that no fast grain can
+        reach within the step take that one sub-step, after the others'
+        sub-steps; in those they stand where they are, exchange impulses
+        when met and join the others from then on (with
+        ``moving_contacts="paths"`` only).  ``"shared"``: every moving grain
+        takes the sub-steps the fastest one needs (the default before, and
+        the reference the option was checked against).  Two rates are
+        1.2-1.6x faster on the reference bed at tau* = 0.1-0.2; q* 0.98-1.07x
+        the shared rate's over six beds at tau* = 0.06-0.3 (within 1.3
+        standard errors, as close as a mere change of summation order
+        comes), halving the step moves it by 0.7 standard errors
+        (docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
@@ -178,7 +181,7 @@ class PhysicsOptions:
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
-    substep_rates: str = "shared"
+    substep_rates: str = "two_rate"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
