@@ -4,7 +4,9 @@ Run: ``python benchmarks/skips.py [--quick]``.  Prints Markdown tables and write
 ``benchmarks/results/skips.csv``.
 
 Patch level, on the reference bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, seed 1) at a
-low stage (tau* = 0.05), steady and with the synthetic record (A = 1), 0.3 s after a 0.1 s spin-up:
+low stage (tau* = 0.05), steady and with the synthetic record (A = 1), 0.3 s after a 0.3 s spin-up (as
+in the validation runs; in the first 0.3 s the bed settles under the flow, the datum moves at most
+refreshes and every resting grain is then re-tested):
 
 - buried grains get no forcing (``Patch.set_skips(buried=False)``: every stationary grain forced);
 - resting grains are re-tested only when their forcing or supports change
@@ -42,7 +44,7 @@ from _results import write_rows
 
 
 def patch_rows(quick):
-    size, layers, spin, window = ((16, 8), 2, 0.02, 0.05) if quick else ((40, 20), 4, 0.1, 0.3)
+    size, layers, spin, window = ((16, 8), 2, 0.02, 0.05) if quick else ((40, 20), 4, 0.3, 0.3)
     bed = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5,
                            layers=layers, seed=1)
     Patch(bed, shields=0.05, turbulence="synthetic").run(duration=0.003)        # compile outside timings
