@@ -11,13 +11,18 @@ def random_cloud(rng, n=2000, length=12.0, width=7.0):
     return p, d, length, width
 
 
-def brute_neighbours(p, d, q, rad, length, width):
+def periodic_distance(p, q, length, width):
+    """Distances from ``q`` to the points ``p``, nearest image in x and y."""
     dx = p[:, 0] - q[0]
     dx -= length * np.round(dx / length)
     dy = p[:, 1] - q[1]
     dy -= width * np.round(dy / width)
     dz = p[:, 2] - q[2]
-    return set(np.nonzero(np.sqrt(dx * dx + dy * dy + dz * dz) < rad + 0.5 * d)[0].tolist())
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def brute_neighbours(p, d, q, rad, length, width):
+    return set(np.nonzero(periodic_distance(p, q, length, width) < rad + 0.5 * d)[0].tolist())
 
 
 def test_sphere_query_finds_every_neighbour_once():

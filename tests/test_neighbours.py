@@ -10,17 +10,12 @@ from landlab_bedload_dns import integrator as kern
 from landlab_bedload_dns.cells import CellList, cell_move
 from landlab_bedload_dns.neighbours import F_CELLS, F_LISTED, build_lists, neighbours, new_lists, note_move
 
-from .test_cells import random_cloud
+from .test_cells import periodic_distance, random_cloud
 
 
 def brute_within(p, r, x, reach, length, width):
     """Indices (ascending) of the grains whose centre is within ``reach + r_j`` of ``x`` (periodic in x, y)."""
-    dx = p[:, 0] - x[0]
-    dx -= length * np.round(dx / length)
-    dy = p[:, 1] - x[1]
-    dy -= width * np.round(dy / width)
-    dz = p[:, 2] - x[2]
-    return np.nonzero(dx * dx + dy * dy + dz * dz <= (reach + r) ** 2)[0].tolist()
+    return np.nonzero(periodic_distance(p, x, length, width) <= reach + r)[0].tolist()
 
 
 def cloud_with_lists(seed, skin, n_moving=200):
