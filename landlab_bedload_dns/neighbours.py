@@ -182,7 +182,8 @@ def neighbours(o, x, reach, cand, pos, gconst, length, width, levels, z0, head, 
         dx = min_image(x[0] - nbf[_F_POS + 3 * o], length)
         dy = min_image(x[1] - nbf[_F_POS + 3 * o + 1], width)
         dz = x[2] - nbf[_F_POS + 3 * o + 2]
-        spare = nbf[F_SKIN] - (reach - gconst[o, R_COLUMN]) - nbf[F_DRIFT]
+        # (less a sliver, so that rounding in the three distances cannot lose a grain at the edge)
+        spare = (1.0 - 1e-9) * nbf[F_SKIN] - (reach - gconst[o, R_COLUMN]) - nbf[F_DRIFT]
         if spare >= 0.0 and dx * dx + dy * dy + dz * dz <= spare * spare:
             nbf[F_LISTED] += 1.0
             start = 3 * n + nbl[o]
