@@ -11,7 +11,7 @@ queries of that step filter the list instead.
 A list built at ``x_o`` answers a query at ``x`` for the grains within
 ``reach`` of it (centre distance at most ``reach + r_j``) as long as
 
-    |x - x_o| + (reach - r_o) + drift <= skin,
+    |x - x_o| + (reach - r_o) + drift <= skin  (less a sliver of 1e-9 skin),
 
 ``drift`` being the farthest any grain has moved since the lists were built
 (:func:`note_move`, called wherever a grain is moved within the step): every
@@ -35,13 +35,15 @@ Examples
 >>> gconst = np.zeros((3, 1)); gconst[:, 0] = 0.05          # radii in column 0
 >>> cl = CellList.build(pos, 2.0 * gconst[:, 0], 1.0, 1.0)
 >>> nbl, nbf = new_lists(3, 3, True)
->>> n = build_lists(0, np.array([0]), 1, pos, gconst, 0.05, 1.0, 1.0, cl.levels, cl.z0, cl.head, cl.next,
-...                 np.empty(3, dtype=np.int64), nbl, nbf)
+>>> n = build_lists(0, np.array([0]), 1, pos, gconst, 0.1, 1.0, 1.0, cl.levels, cl.z0, cl.head, cl.next,
+...                 np.empty(3, dtype=np.int64), nbl, nbf)      # grain 0's list, skin 0.1
 >>> cand = np.empty(3, dtype=np.int64)
 >>> k = neighbours(0, (0.5, 0.5, 0.5), 0.1, cand, pos, gconst, 1.0, 1.0, cl.levels, cl.z0, cl.head, cl.next,
 ...                nbl, nbf)      # the grains within 0.05 of grain 0's surface (its radius + 0.05)
 >>> cand[:k].tolist()            # grain 2's surface is 0.3 away
 [0, 1]
+>>> int(nbf[F_LISTED]), int(nbf[F_CELLS])      # answered by the list
+(1, 0)
 """
 
 import math

@@ -8,7 +8,7 @@ import pytest
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns import integrator as kern
 from landlab_bedload_dns.cells import CellList, cell_move
-from landlab_bedload_dns.neighbours import F_CELLS, F_LISTED, build_lists, neighbours, new_lists, note_move
+from landlab_bedload_dns.neighbours import F_CELLS, F_LISTED, R_COLUMN, build_lists, neighbours, new_lists, note_move
 
 from .test_cells import periodic_distance, random_cloud
 
@@ -95,3 +95,4 @@ def test_a_run_with_neighbour_lists_equals_one_with_cell_queries(shields, subste
     np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
     np.testing.assert_array_equal(r1.flux_series, r0.flux_series)
     assert kern.N_COUNTS == len(kern.COUNT_NAMES)
+    assert R_COLUMN == kern.G_R
