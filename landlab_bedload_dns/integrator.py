@@ -727,7 +727,8 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
             continue
         xj, vj, t_j = path_point(j, t_hold, pos, vel, traj, traj_i, stamp, gconst, par, length, width)
         traj_i[j, TI_TOUCHED] = stamp
-        if put_back(j, xj, t_j, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, traj, queue, qinfo, counts):
+        if put_back(j, xj, t_j, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, traj, queue, qinfo,
+                    counts):
             start_path(j, t_j, False, pos, vel, state, contacts, traj, traj_i, stamp)
             for a in range(3):
                 traj[j, T_V + a] = vj[a]
@@ -1339,8 +1340,8 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
-                  head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres, rsum,
-                  margin, traj, traj_i, stamp, queue, qinfo):
+                  head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres,
+                  rsum, margin, traj, traj_i, stamp, queue, qinfo):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
     Events on the way are resolved in time order: other moving grains are met
@@ -1466,8 +1467,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             log_event(events, nev, counts, t_event, i, st, new, x, -1)
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
-                                nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp,
-                                queue, qinfo):
+                                nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i,
+                                stamp, queue, qinfo):
             counts[C_WAITED] += 1
             break           # the partner moves away: wait for it, the rest of this sub-step
         if is_stationary(state[i]):
@@ -2316,8 +2317,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                         slow_mover[g] = False
             counts[C_SUBSTEPS] += 1
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k, pair_lam,
-                                  counts)
+                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k,
+                                  pair_lam, counts)
             nm = nmov[0]
             if paths:
                 stamp += 1
@@ -2366,7 +2367,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     return code, step, i
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                              levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts)
+                              levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp,
+                              counts)
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
