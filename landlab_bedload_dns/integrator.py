@@ -2136,7 +2136,7 @@ def substep_count(h, moving, nmov, pos, vel, gconst, par, d_min):
 
 @njit_uncounted
 def mark_slow_movers(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow, levels, z0, head, nxt,
-                     cand, demote, length, width):
+                     nbl, nbf, cand, demote, length, width):
     """``slow[i]`` for each moving grain that travels at most ``_SLOW_TRAVEL c D_min`` in ``h``.
 
     A grain that a fast grain (one that is not slow) can reach within the
@@ -2158,8 +2158,7 @@ def mark_slow_movers(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min
             continue
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
         ri = gconst[i, G_R]
-        reach = ri + reach_fast
-        nc = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
+        nc = neighbours(i, x, ri + reach_fast, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
         for c in range(nc):
             j = cand[c]
             sj = state[j]
@@ -2293,8 +2292,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
-        # the lists hold the grains within the skin of each moving grain's surface: what the
-        # fastest travels in the step, twice (it and its partner), and a sub-step's reach
+        # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
+        # the fastest travels in the step (the query's offset and the others' drift share it) and
+        # three sub-step travels (a query's reach beyond the radius)
         skin = (_NB_SKIN_STEPS * n_sub + _NB_SKIN_SUBSTEPS) * par[P_SUBSTEP] * d_min
         build_lists(step0 + step, moving, nmov[0], pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
                     nbl, nbf)
@@ -2303,7 +2303,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         n_slow = 0
         if two_rate and n_sub > 1:
             n_slow = mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow_mover,
-                                      levels, z0, head, nxt, cand, buf, length, width)
+                                      levels, z0, head, nxt, nbl, nbf, cand, buf, length, width)
         for sub_i in range(n_sub + (1 if n_slow > 0 else 0)):
             slow_round = sub_i == n_sub
             tier = -1 if n_slow == 0 else (1 if slow_round else 0)
