@@ -20,7 +20,6 @@ per wall s, which would make one direct step on 324 nodes take over an hour.
 
 import argparse
 import concurrent.futures
-import pathlib
 import time
 
 import numpy as np

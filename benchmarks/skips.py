@@ -31,7 +31,6 @@ and the steady-flow reuse (``reuse_steady``, steady flow at low stage over two s
 
 import argparse
 import copy
-import pathlib
 import time
 import warnings
 

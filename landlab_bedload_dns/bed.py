@@ -22,7 +22,7 @@ A grain placed by hand in the pocket of three fixed grains rests on them:
 
 import numpy as np
 
-from ._validation import finite_array, non_negative, positive, positive_int
+from ._validation import finite_array, non_negative, positive
 from .cells import CellList, touching_pairs
 from .contacts import classify_states
 from .deposition import deposit_kernel

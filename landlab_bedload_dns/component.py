@@ -41,7 +41,7 @@ from .options import PhysicsOptions
 from .parallel import PatchSample, PatchSpec, PatchTask, run_tasks
 from .patch import SMALL_PATCH
 from .pockets import bed_pocket_angles
-from .response import CURVE_FIELDS, ResponseCurve
+from .response import ResponseCurve
 
 STRATEGIES = ("direct", "response-curve")
 #: Percentile of the static critical Shields numbers of a fresh bed's exposed

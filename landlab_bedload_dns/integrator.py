@@ -61,7 +61,6 @@ from .options import (
     P_CD,
     P_CENTRE,
     P_CL,
-    P_CM,
     P_DECAY,
     P_DRAG_LAW,
     P_DRAG_ON,
@@ -121,8 +120,9 @@ N_GCONST = G_FC_F + 3
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
- C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED, C_NB_LISTED, C_NB_CELLS) = range(22)
-N_COUNTS = 22
+ C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED, C_NB_LISTED, C_NB_CELLS,
+ C_SEPARATING_IDLE) = range(23)
+N_COUNTS = 23
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
@@ -130,7 +130,7 @@ COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stic
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
                "waited_substeps", "pressed_pairs", "rewound_partners",
                "carried_partners", "undone_substeps", "promoted_slow_grains", "neighbour_queries_listed",
-               "neighbour_queries_cells")
+               "neighbour_queries_cells", "separating_idle_partners")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -674,6 +674,21 @@ def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, nbl,
     qinfo[0] += 1
     counts[C_REWOUND] += 1
     return True
+
+
+@njit_uncounted
+def join_met(m, t_left, pos, vel, state, contacts, traj, traj_i, stamp, queue, qinfo, counts):
+    """A moving grain ``m`` that sits out this sub-step (``substep_rates="two_rate"``), met ``t_left`` before its end
+    where it stands, joins it from then on: it gets a path from there and is queued to go on.
+
+    Only in the sub-steps of the fast grains (``qinfo[2]``) and while the queue has room.
+    """
+    if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
+        traj[m, T_REM] = t_left
+        start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
+        queue[qinfo[0]] = m
+        qinfo[0] += 1
+        counts[C_PROMOTED] += 1
 
 
 @njit_uncounted
@@ -1529,6 +1544,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         if vn + v_sep <= 1e-3 * v_sep or w <= 1e-300:
             # already separating (to within 0.1 % of the rate asked): nothing to exchange
             counts[C_SEPARATING] += 1
+            if stamp >= 0 and not has_path(m, traj_i, stamp):
+                counts[C_SEPARATING_IDLE] += 1      # m sits the sub-step out (substep_rates="two_rate")
             return False
         j_imp = (vn + v_sep) / w
         vi_new = add_scaled(v, j_imp / mi, pn_i)
@@ -1547,14 +1564,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                 vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
                 vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
-        if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
-            # m sits out this sub-step (substep_rates="two_rate"): met where it stands, it
-            # joins the sub-step from the impact on
-            traj[m, T_REM] = t_left
-            start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
-            queue[qinfo[0]] = m
-            qinfo[0] += 1
-            counts[C_PROMOTED] += 1
+        join_met(m, t_left, pos, vel, state, contacts, traj, traj_i, stamp, queue, qinfo, counts)
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp

@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.states import FIXED, FREE, REST, ROLL1, ROLL2
+from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
 
 RHO_S, RHO, NU, G = 2650.0, 1000.0, 1.0e-6, 9.81
 R = RHO_S / RHO - 1.0
