@@ -96,3 +96,8 @@ def test_a_run_with_neighbour_lists_equals_one_with_cell_queries(shields, subste
     np.testing.assert_array_equal(r1.flux_series, r0.flux_series)
     assert kern.N_COUNTS == len(kern.COUNT_NAMES)
     assert R_COLUMN == kern.G_R
+    # separating meetings with a partner that sits the sub-step out: a part of them, none under one rate
+    d = r1.diagnostics
+    assert d["separating_idle_partners"] <= d["separating_impacts"]
+    if substep_rates == "shared":
+        assert d["separating_idle_partners"] == 0
