@@ -56,10 +56,14 @@ def main(argv=None):
     c = np.array([r["wall_per_sim_s"] for r in rows])
     m = np.array([r["moving"] for r in rows])
     us = np.array([r["us_per_grain_substep"] for r in rows])
-    print(f"\nwall time per simulated second grows as N^{np.polyfit(np.log(n), np.log(c), 1)[0]:.2f} "
-          f"(N = {int(n.min())} to {int(n.max())} grains), N^{np.polyfit(np.log(n[1:]), np.log(c[1:]), 1)[0]:.2f} "
-          f"from {int(n[1])}; the moving grains as N^{np.polyfit(np.log(n), np.log(m), 1)[0]:.2f}, the cost of a "
-          f"moving grain-sub-step as N^{np.polyfit(np.log(n), np.log(us), 1)[0]:.2f}\n")
+    def exponent(x, y):
+        return np.polyfit(np.log(x), np.log(y), 1)[0]
+
+    # above the smallest bed too (it moves few grains per grain, and most of its cost is per step)
+    above = f", N^{exponent(n[1:], c[1:]):.2f} from {int(n[1])}" if n.size > 2 else ""
+    print(f"\nwall time per simulated second grows as N^{exponent(n, c):.2f} (N = {int(n.min())} to "
+          f"{int(n.max())} grains){above}; the moving grains as N^{exponent(n, m):.2f}, the cost of a moving "
+          f"grain-sub-step as N^{exponent(n, us):.2f}\n")
     ref = (24, 12) if args.quick else (40, 20)
     bed = GrainBed.deposit(length=ref[0] * 0.005, width=ref[1] * 0.005, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
     print("| tau* | grains | mean moving | share moving | wall s per simulated s | q* |")

@@ -677,21 +677,6 @@ def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, nbl,
 
 
 @njit_uncounted
-def join_met(m, t_left, pos, vel, state, contacts, traj, traj_i, stamp, queue, qinfo, counts):
-    """A moving grain ``m`` that sits out this sub-step (``substep_rates="two_rate"``), met ``t_left`` before its end
-    where it stands, joins it from then on: it gets a path from there and is queued to go on.
-
-    Only in the sub-steps of the fast grains (``qinfo[2]``) and while the queue has room.
-    """
-    if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
-        traj[m, T_REM] = t_left
-        start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
-        queue[qinfo[0]] = m
-        qinfo[0] += 1
-        counts[C_PROMOTED] += 1
-
-
-@njit_uncounted
 def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gconst, par, length, width, levels, z0,
                   head, nxt, nbl, nbf, cand, traj, traj_i, stamp):
     """Whether grain ``m`` at ``xm`` overlaps no grain but ``other``, nor the floor.
@@ -1564,7 +1549,14 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                 vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
                 vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
-        join_met(m, t_left, pos, vel, state, contacts, traj, traj_i, stamp, queue, qinfo, counts)
+        if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
+            # m sits out this sub-step (substep_rates="two_rate"): met where it stands, it
+            # joins the sub-step from the impact on
+            traj[m, T_REM] = t_left
+            start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
+            queue[qinfo[0]] = m
+            qinfo[0] += 1
+            counts[C_PROMOTED] += 1
         m_left = traj[m, T_REM]
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
