@@ -76,15 +76,18 @@ def new_lists(n, capacity, on):
 
 
 @njit_uncounted
-def within_reach(x, reach, cand, ncand, pos, gconst, length, width):
-    """Keep, in place, the candidates whose surface is within ``reach`` of ``x``; returns how many.
+def within_reach(x, reach, src, start, ncand, cand, pos, gconst, length, width):
+    """Write into ``cand`` the grains of ``src[start:start + ncand]`` whose surface is within ``reach`` of ``x``,
+    in their order; returns how many.
 
-    A cell query returns whole cells; the grains it keeps here are all a
-    grain moving from ``x`` can meet, so the event search tests fewer.
+    ``src`` may be ``cand`` itself (``start`` 0: filtered in place).  A cell
+    query returns whole cells, a list the grains within its skin; the grains
+    kept here are all a grain moving from ``x`` can meet, so the event search
+    tests fewer.
     """
     k = 0
     for q in range(ncand):
-        j = cand[q]
+        j = src[start + q]
         rr = reach + gconst[j, R_COLUMN]
         dx = min_image(pos[j, 0] - x[0], length)
         dy = min_image(pos[j, 1] - x[1], width)
@@ -110,7 +113,7 @@ def sort_indices(a, n):
 @njit_uncounted
 def _cell_neighbours(x, reach, cand, pos, gconst, length, width, levels, z0, head, nxt):
     n = cell_query(levels, z0, head, nxt, x[0], x[1], reach, x[2] - reach, x[2] + reach, cand)
-    n = within_reach(x, reach, cand, n, pos, gconst, length, width)
+    n = within_reach(x, reach, cand, 0, n, cand, pos, gconst, length, width)
     sort_indices(cand, n)
     return n
 
@@ -188,9 +191,6 @@ def neighbours(o, x, reach, cand, pos, gconst, length, width, levels, z0, head, 
         spare = (1.0 - 1e-9) * nbf[F_SKIN] - (reach - gconst[o, R_COLUMN]) - nbf[F_DRIFT]
         if spare >= 0.0 and dx * dx + dy * dy + dz * dz <= spare * spare:
             nbf[F_LISTED] += 1.0
-            start = 3 * n + nbl[o]
-            for c in range(cnt):
-                cand[c] = nbl[start + c]
-            return within_reach(x, reach, cand, cnt, pos, gconst, length, width)
+            return within_reach(x, reach, nbl, 3 * n + nbl[o], cnt, cand, pos, gconst, length, width)
     nbf[F_CELLS] += 1.0
     return _cell_neighbours(x, reach, cand, pos, gconst, length, width, levels, z0, head, nxt)
