@@ -3,7 +3,10 @@
 Run: ``python benchmarks/kernel.py [--quick]``.  One core.  Prints a Markdown table.
 
 * moving: a loose cloud of equal free grains settling in still water (every grain moves,
-  none touches another yet): grain-sub-steps and grain-steps per second.
+  none touches another yet): grain-sub-steps and grain-steps per second.  No grain can meet another
+  within a step, so each takes its sub-steps at once (``Patch.set_skips(isolated_free=True)``, the
+  default); a second row runs the same cloud through every sub-step with the others, as grains
+  that have neighbours go (``isolated_free=False``).
 * resting / buried: a deposited bed in still water, where every grain rests and its
   forcing never changes; its cost per grain and step is set against a moving grain's.
   Neither exposed nor buried resting grains are visited in a step whose forcing did
@@ -11,6 +14,7 @@ Run: ``python benchmarks/kernel.py [--quick]``.  One core.  Prints a Markdown ta
 """
 
 import argparse
+import copy
 import time
 
 import numpy as np
@@ -45,12 +49,17 @@ def main(argv=None):
     Patch(cloud(50)).run(duration=0.002)                 # compile outside timing
     p = Patch(cloud(n_cloud), dt=1e-3)
     p.run(duration=0.05)                                 # grains at speed
-    wall, res = time_run(p, steps * 1e-3)
-    gs = res.diagnostics["grain_substeps"]
-    per_substep = wall / gs
-    per_step = wall / (n_cloud * steps)
-    rows = [("moving (free, settling)", n_cloud, wall, f"{gs / wall:.3g} grain-sub-steps/s, "
-             f"{n_cloud * steps / wall:.3g} grain-steps/s", 1.0)]
+    rows = []
+    for isolated in (True, False):
+        q = copy.deepcopy(p)
+        q.set_skips(isolated_free=isolated)
+        wall, res = time_run(q, steps * 1e-3)
+        gs = res.diagnostics["grain_substeps"]
+        if isolated:
+            per_substep, per_step = wall / gs, wall / (n_cloud * steps)
+        rows.append(("moving (free, settling)" if isolated else "moving, through every sub-step (isolated_free off)",
+                     n_cloud, wall, f"{gs / wall:.3g} grain-sub-steps/s, {n_cloud * steps / wall:.3g} grain-steps/s",
+                     wall / (n_cloud * steps) / per_step))
     bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
     n_rest_steps = 20 * steps
     empty = Patch(GrainBed.from_arrays([[0.05, 0.05, 0.0025]], [0.005], [True], 0.1, 0.1), dt=1e-3)

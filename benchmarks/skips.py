@@ -12,11 +12,14 @@ refreshes and every resting grain is then re-tested):
 - resting grains are re-tested only when their forcing or supports change
   (``unchanged_resting=False``: every resting grain re-tested every step).
 
-A third rule is exact to the last bit and pays where grains move, so it runs at tau* = 0.1 and 0.2
-(A = 1, 0.2 s after a 0.1 s spin-up, each case twice, the faster kept):
+Two rules are exact to the last bit and pay where grains move, so they run at tau* = 0.1 and 0.2 or
+0.3 (A = 1, 0.2 s after a 0.1 s spin-up, each case twice, the faster kept):
 
 - the moving grains' neighbour lists, made once a step (``Patch.set_skips(neighbour_lists=False)``:
-  every neighbour query of a sub-step is a cell query).
+  every neighbour query of a sub-step is a cell query);
+- a free grain that nothing can meet within the step takes its sub-steps at once, without event
+  search (``isolated_free=False``: it goes through each sub-step with the others).  It pays most in
+  a dilute cloud (``kernel.py``); in a patch it is a check per free grain and step.
 
 The first two are exact in intent; re-testing every resting grain also re-tests them in another order
 within a step, and a grain's start can change its neighbours' supports, so results then differ by
@@ -86,18 +89,27 @@ def patch_rows(quick):
     return rows
 
 
-def neighbour_rows(quick):
+# the exact skips, by their set_skips keyword: what a row says with the skip on and off, and the stages run
+EXACT_SKIPS = {
+    "neighbour_lists": ("neighbour lists on", "neighbour lists off (cell queries)", (0.1, 0.2)),
+    "isolated_free": ("isolated free grains at once", "isolated free grains through each sub-step", (0.1, 0.3)),
+}
+
+
+def exact_rows(quick, skip):
+    """Wall time and results with the exact skip ``skip`` on and off, each twice from one spun-up patch."""
+    name_on, name_off, stages = EXACT_SKIPS[skip]
     size, layers, spin, window = ((16, 8), 2, 0.02, 0.03) if quick else ((40, 20), 4, 0.1, 0.2)
     bed = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5,
                            layers=layers, seed=1)
     rows = []
-    for shields in (0.1, 0.2):
+    for shields in stages:
         spun = Patch(bed, shields=shields, turbulence="synthetic", seed=1)
         spun.run(duration=spin)
         runs = {}
         for on in (True, False, True, False):
             p = copy.deepcopy(spun)
-            p.set_skips(neighbour_lists=on)
+            p.set_skips(**{skip: on})
             t0 = time.perf_counter()
             res = p.run(duration=window)
             wall = time.perf_counter() - t0
@@ -109,11 +121,12 @@ def neighbour_rows(quick):
                                                                                       res1.flux_series)
             d = res.diagnostics
             rows.append({"level": "patch", "flow": f"tau* = {shields}, A = 1 synthetic",
-                         "case": "neighbour lists on" if on else "neighbour lists off (cell queries)",
+                         "case": name_on if on else name_off,
                          "wall_s": wall, "ratio": wall / wall1, "retests": d["rest_retests"],
                          "q_star": res.einstein_number, "q_star_se": res.einstein_stderr, "identical": same,
                          "dq_in_se": (res.einstein_number - res1.einstein_number) / max(res1.einstein_stderr, 1e-300),
-                         "listed_queries": d["neighbour_queries_listed"], "cell_queries": d["neighbour_queries_cells"]})
+                         "listed_queries": d["neighbour_queries_listed"], "cell_queries": d["neighbour_queries_cells"],
+                         "isolated_share": d["isolated_grain_substeps"] / max(d["grain_substeps"], 1)})
     return rows
 
 
@@ -175,7 +188,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="small scenes, for the test that keeps this alive")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")          # small patches warn; the tables say what they are
-    rows = patch_rows(args.quick) + neighbour_rows(args.quick)
+    rows = patch_rows(args.quick) + exact_rows(args.quick, "neighbour_lists") + exact_rows(args.quick, "isolated_free")
     print("| flow | case | wall (s) | wall / all skips on | REST re-tests | q* (+- s.e.) | identical bed | "
           "q* change in s.e. |")
     print("|---|---|---|---|---|---|---|---|")
@@ -188,7 +201,8 @@ def main(argv=None):
     for r in rows:
         if "listed_queries" in r:
             print(f"{r['flow']}, {r['case']}: {r['listed_queries']} neighbour queries from the lists, "
-                  f"{r['cell_queries']} by cells")
+                  f"{r['cell_queries']} by cells; {100 * r['isolated_share']:.1f} % of the grain-sub-steps "
+                  "taken by isolated grains at once")
     print()
     for r in rows:
         if r["case"].startswith("resting + buried"):

@@ -8,6 +8,8 @@ One step reads as a pipeline of stages, each a function of its own
 2. :func:`substep_count` — the step is split into sub-steps so that no grain
    moves more than ``c D_min`` in one.  Before both, :func:`update_factors`
    (turbulence) and :func:`compute_shelter` (moving grains) update the forcing.
+   A free grain that nothing can meet within the step takes its sub-steps
+   at once, without event search (:func:`advance_isolated_grains`).
 3. Each sub-step: contact impulses between touching moving grains
    (:func:`press_moving_contacts`), then :func:`advance_grain` for every
    moving grain, downstream first: integrate its state (:func:`integrate`),
@@ -54,7 +56,7 @@ from .contacts import (
 )
 from .flow import FLOW_LOG_LAW, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at, shelter_terms
 from .forces import fluid_force
-from .neighbours import F_CELLS, F_LISTED, build_lists, neighbours, new_lists, note_move
+from .neighbours import F_CELLS, F_LISTED, build_lists, last_list, neighbours, new_lists, note_move
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
     P_AMP,
@@ -77,6 +79,7 @@ from .options import (
     P_GY,
     P_GZ,
     P_INV_UC,
+    P_ISOLATED,
     P_MAX_SUBSTEPS,
     P_MODE,
     P_MU_IMPACT,
@@ -121,8 +124,8 @@ N_GCONST = G_FC_F + 3
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
  C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED, C_NB_LISTED, C_NB_CELLS,
- C_SEPARATING_IDLE) = range(23)
-N_COUNTS = 23
+ C_SEPARATING_IDLE, C_ISOLATED) = range(24)
+N_COUNTS = 24
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
@@ -130,7 +133,7 @@ COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stic
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
                "waited_substeps", "pressed_pairs", "rewound_partners",
                "carried_partners", "undone_substeps", "promoted_slow_grains", "neighbour_queries_listed",
-               "neighbour_queries_cells", "separating_idle_partners")
+               "neighbour_queries_cells", "separating_idle_partners", "isolated_grain_substeps")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
@@ -165,6 +168,9 @@ _SETTLE_SPEED = 1e-3   # in sqrt(g D): a slower grain held by its stationary con
 # 0.06-0.3, within 1.3 standard errors, at 1.2-1.6x less wall time than one rate; docs/validation.md 1e)
 _SLOW_TRAVEL = 0.1
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
+# a free grain is isolated when every gap to a grain (and the floor) exceeds this many times what both
+# can travel in the step (travel_bound: an estimate from the velocity and force at the step's start)
+_ISOLATION_SAFETY = 2.0
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
 _N_SERIES = 5          # per-step series columns before the size fractions
@@ -1993,7 +1999,7 @@ def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
 
 @njit_uncounted
 def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, nbl, nbf,
-                          cand, moving, nmov, slow_mover, tier, pi, pj, pn, pk, plam, counts):
+                          cand, moving, nmov, slow_mover, tier, iso, pi, pj, pn, pk, plam, counts):
     """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
 
     Pairs of moving grains that touch and do not approach faster than their
@@ -2001,18 +2007,20 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     non-negative impulses along their normals such that, at the middle of the
     sub-step, no pair approaches: ``u_n + a_n h / 2 >= 0``.  Each impulse acts on
     the motions the grain's constraints allow.  Impacts are left to the events.
-    Grains that sit out the sub-step (:func:`idle_in`) are met by the events.
+    Grains that sit out the sub-step (:func:`idle_in`) are met by the events;
+    isolated grains (``iso``, :func:`advance_isolated_grains`) touch none.
     """
     m_pairs = 0
     r_tol = _TOUCH_TOL
     for q in range(nmov[0]):
         i = moving[q]
-        if idle_in(i, tier, slow_mover):
+        if iso[i] or idle_in(i, tier, slow_mover):
             continue
         x, ri, nc = near_grains(i, r_tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand)
         for c in range(nc):
             j = cand[c]
-            if j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0] or idle_in(j, tier, slow_mover):
+            if (j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0] or iso[j]
+                    or idle_in(j, tier, slow_mover)):
                 continue
             cj = image_near(j, x, pos, length, width)
             d = sub(x, cj)
@@ -2176,6 +2184,109 @@ def mark_slow_movers(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min
     return n_slow - n_demote
 
 
+@njit_uncounted
+def is_isolated(i, own, others, pos, state, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand):
+    """Whether free grain ``i`` is farther than ``own`` from the floor and every stationary grain, and farther
+    than ``own + others`` from every moving one (surface gaps).
+
+    ``own`` and ``others`` bound, with room to spare, how far grain ``i`` and any
+    other moving grain travel within the step: then it meets none of them, and
+    none meets it.
+    """
+    r = gconst[i, G_R]
+    tol = _TOUCH_TOL * r
+    if pos[i, 2] - r <= own + tol:
+        return False
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    reach = own + others + tol
+    # a grain of its last list that is near settles it at once; only a full query shows that none is
+    start, nl = last_list(i, nbl, nbf)
+    for c in range(nl):
+        if _too_near(i, nbl[start + c], x, r, own + tol, reach, pos, state, gconst, length, width):
+            return False
+    nc = neighbours(i, x, r + reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
+    for c in range(nc):
+        if _too_near(i, cand[c], x, r, own + tol, reach, pos, state, gconst, length, width):
+            return False
+    return True
+
+
+@njit_uncounted
+def _too_near(i, j, x, r, need_stationary, need_moving, pos, state, gconst, length, width):
+    """Whether grain ``j`` (not ``i``, at ``x``, radius ``r``) is within the gap :func:`is_isolated` asks of it."""
+    if j == i:
+        return False
+    need = need_stationary if is_stationary(state[j]) else need_moving
+    return norm(sub(x, image_near(j, x, pos, length, width))) - r - gconst[j, G_R] <= need
+
+
+@njit_uncounted
+def advance_isolated(i, n_sub, h, own, pos, vel, gconst, par, length, width, levels, z0, head, nxt, gclass, nbl,
+                     nbf, path):
+    """Take the ``n_sub`` sub-steps ``h`` of isolated free grain ``i`` (:func:`is_isolated`) in one go.
+
+    Each is the midpoint step :func:`advance_grain` takes when it finds no
+    event, and the grain is moved (``move_to``) after each as there, so the
+    run is the same to the last bit.  The sub-steps are worked out first
+    (``path`` holds where each ends); if the grain strays farther than
+    ``own`` from its start it keeps its place and False is returned: its
+    step goes through the sub-steps with the others.
+    """
+    x = (pos[i, 0], pos[i, 1], pos[i, 2])
+    v = (vel[i, 0], vel[i, 1], vel[i, 2])
+    dx = dy = dz = 0.0
+    for k in range(n_sub):
+        x1, v1 = integrate_free(i, x, v, force_on(i, x, v, gconst, par), h, gconst, par)
+        dx += x1[0] - x[0]
+        dy += x1[1] - x[1]
+        dz += x1[2] - x[2]
+        if not (dx * dx + dy * dy + dz * dz <= own * own and math.isfinite(v1[0]) and math.isfinite(v1[1])
+                and math.isfinite(v1[2])):
+            return False
+        path[k, 0], path[k, 1], path[k, 2] = x1
+        x = (wrap_coordinate(x1[0], length), wrap_coordinate(x1[1], width), x1[2])
+        v = v1
+    for k in range(n_sub):
+        move_to(i, (path[k, 0], path[k, 1], path[k, 2]), pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
+    for a in range(3):
+        vel[i, a] = v[a]
+    return True
+
+
+@njit_uncounted
+def advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel, state, gconst, par, length, width,
+                            levels, z0, head, nxt, gclass, nbl, nbf, cand, iso, iso_list, path, counts):
+    """Advance every isolated free grain (:func:`is_isolated`) through the ``n_sub`` sub-steps of the step.
+
+    This runs at the step's start, before the lists are made and the others move.
+
+    A grain whose travel bound is within ``slow_limit`` may take the slow
+    rate (:func:`mark_slow_movers`) and is left to the sub-steps.  Flags the
+    grains advanced in ``iso`` (listed in ``iso_list``) for the sub-steps to
+    pass over; returns how many.
+    """
+    others = _ISOLATION_SAFETY * n_sub * par[P_SUBSTEP] * d_min     # c D_min a sub-step bounds every grain's travel
+    n_iso = 0
+    for q in range(nmov[0]):
+        g = moving[q]
+        if state[g] != FREE:
+            continue
+        b = travel_bound(g, dt, pos, vel, gconst, par)
+        if b <= slow_limit:
+            continue
+        own = _ISOLATION_SAFETY * b
+        if not is_isolated(g, own, others, pos, state, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand):
+            continue
+        if advance_isolated(g, n_sub, dt / n_sub, own, pos, vel, gconst, par, length, width, levels, z0, head, nxt,
+                            gclass, nbl, nbf, path):
+            iso[g] = True
+            iso_list[n_iso] = g
+            n_iso += 1
+            counts[C_GRAIN_SUBSTEPS] += n_sub
+            counts[C_ISOLATED] += n_sub
+    return n_iso
+
+
 @njit(cache=True)
 def end_run(owned, par, nbf, counts):
     """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off,
@@ -2228,26 +2339,29 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
-             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64))
+             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
-             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)))
+             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
+             np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
     own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
     # a row per grain, cleared; the rows of earlier stretches are written before they are read
     # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
     own_2[3][:n] = 0.0
     own_2i[0][:n] = -1
     own_2i[0][-1] = -1
-    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
+    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_),
+             np.zeros(n, dtype=np.bool_))
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
-    step_of = borrowed(own_i[9])
+    step_of, iso_list = borrowed(own_i[9]), borrowed(own_i[10])
     pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1])
     pair_n, pair_k, centres, traj, start, step_x = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
+    iso_path = borrowed(own_2[6])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
-    slow, listed, slow_mover = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
+    slow, listed, slow_mover, iso = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2]), borrowed(own_b[3])
     # the moving grains' neighbour lists, made anew each step (:mod:`.neighbours`)
     own_nb = new_lists(n, _NB_ENTRIES * n, par[P_NEIGHBOUR_LISTS] > 0.0)
     nbl, nbf = borrowed(own_nb[0]), borrowed(own_nb[1])
@@ -2298,7 +2412,15 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         # the fastest travels in the step (the query's offset and the others' drift share it) and
         # three sub-step travels (a query's reach beyond the radius)
         skin = (_NB_SKIN_STEPS * n_sub + _NB_SKIN_SUBSTEPS) * par[P_SUBSTEP] * d_min
-        build_lists(step0 + step, moving, nmov[0], pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
+        # free grains that nothing can meet within the step take their sub-steps now, in one go
+        # (and need no list); grains that may take the slow rate are left to it
+        n_iso = 0
+        if par[P_ISOLATED] > 0.0:
+            slow_limit = _SLOW_TRAVEL * par[P_SUBSTEP] * d_min if two_rate and n_sub > 1 else -1.0
+            n_iso = advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel, state, gconst, par,
+                                            length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, iso,
+                                            iso_list, iso_path, counts)
+        build_lists(step0 + step, moving, nmov[0], iso, pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
                     nbl, nbf)
         # two rates: grains that one sub-step of the whole step keeps within c D_min / 10,
         # and that no fast grain can reach, take that one, after the others' sub-steps
@@ -2319,8 +2441,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                         slow_mover[g] = False
             counts[C_SUBSTEPS] += 1
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, pair_i, pair_j, pair_n, pair_k,
-                                  pair_lam, counts)
+                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, iso, pair_i, pair_j, pair_n,
+                                  pair_k, pair_lam, counts)
             nm = nmov[0]
             if paths:
                 stamp += 1
@@ -2332,6 +2454,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             # after it has gone its way
             for q in range(nm):
                 g = moving[q]
+                if iso[g]:
+                    continue        # it went its whole step (advance_isolated_grains)
                 idle = idle_in(g, tier, slow_mover)     # it stands, and is met, where it is
                 if not idle:
                     traj[g, T_REM] = h_s
@@ -2357,7 +2481,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 else:
                     i = queue[n_queued]     # grains put back to an impact go on from there
                     n_queued += 1
-                if slot[i] < 0 or (paths and not on_path(i, state, traj_i, stamp)) or traj[i, T_REM] <= 0.0:
+                if (slot[i] < 0 or iso[i] or (paths and not on_path(i, state, traj_i, stamp))
+                        or traj[i, T_REM] <= 0.0):
                     continue        # (a grain that sits out the sub-step has no path in it)
                 counts[C_GRAIN_SUBSTEPS] += 1
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
@@ -2371,6 +2496,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
                               levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp,
                               counts)
+        for q in range(n_iso):
+            iso[iso_list[q]] = False
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,

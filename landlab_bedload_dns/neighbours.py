@@ -35,8 +35,8 @@ Examples
 >>> gconst = np.zeros((3, 1)); gconst[:, 0] = 0.05          # radii in column 0
 >>> cl = CellList.build(pos, 2.0 * gconst[:, 0], 1.0, 1.0)
 >>> nbl, nbf = new_lists(3, 3, True)
->>> n = build_lists(0, np.array([0]), 1, pos, gconst, 0.1, 1.0, 1.0, cl.levels, cl.z0, cl.head, cl.next,
-...                 np.empty(3, dtype=np.int64), nbl, nbf)      # grain 0's list, skin 0.1
+>>> n = build_lists(0, np.array([0]), 1, np.zeros(3, bool), pos, gconst, 0.1, 1.0, 1.0, cl.levels, cl.z0,
+...                 cl.head, cl.next, np.empty(3, dtype=np.int64), nbl, nbf)      # grain 0's list, skin 0.1
 >>> cand = np.empty(3, dtype=np.int64)
 >>> k = neighbours(0, (0.5, 0.5, 0.5), 0.1, cand, pos, gconst, 1.0, 1.0, cl.levels, cl.z0, cl.head, cl.next,
 ...                nbl, nbf)      # the grains within 0.05 of grain 0's surface (its radius + 0.05)
@@ -119,11 +119,12 @@ def _cell_neighbours(x, reach, cand, pos, gconst, length, width, levels, z0, hea
 
 
 @njit_uncounted
-def build_lists(step, moving, nm, pos, gconst, skin, length, width, levels, z0, head, nxt, buf, nbl, nbf):
+def build_lists(step, moving, nm, skip, pos, gconst, skin, length, width, levels, z0, head, nxt, buf, nbl, nbf):
     """Make the lists of the ``nm`` grains ``moving[:nm]`` for step ``step``; returns the entries used.
 
-    A grain whose list does not fit gets none (its queries are cell queries),
-    but where it stands is kept, so that its moves count in the drift.
+    A grain flagged in ``skip`` (one that will not ask), or whose list does
+    not fit, gets none (its queries are cell queries), but where it stands is
+    kept, so that its moves count in the drift.
     """
     n = pos.shape[0]
     cap = nbl.shape[0] - 3 * n
@@ -134,7 +135,7 @@ def build_lists(step, moving, nm, pos, gconst, skin, length, width, levels, z0, 
         nbl[2 * n + i] = step
         for a in range(3):
             nbf[_F_POS + 3 * i + a] = x[a]
-        if nbf[F_ON] == 0.0:
+        if nbf[F_ON] == 0.0 or skip[i]:
             nbl[n + i] = -1
             continue
         k = _cell_neighbours(x, gconst[i, R_COLUMN] + skin, buf, pos, gconst, length, width, levels, z0, head, nxt)
@@ -172,6 +173,20 @@ def note_move(i, x, pos, length, width, nbl, nbf):
     drift = nbf[F_DRIFT]
     if d2 > drift * drift:
         nbf[F_DRIFT] = math.sqrt(d2)
+
+
+@njit_uncounted
+def last_list(o, nbl, nbf):
+    """Where the list grain ``o`` got at the last making of the lists is in ``nbl``: ``(start, length)``.
+
+    The length is -1 if it got none.  Its grains are real grains, but no
+    longer all those within the skin once anything moved: a list made at an
+    earlier step can show that a grain is near, not that none is.
+    """
+    n = (nbf.shape[0] - _F_POS) // 3
+    if nbf[F_STEP] < 0.0 or nbl[2 * n + o] != int(nbf[F_STEP]) or nbl[n + o] < 0:
+        return 0, -1
+    return 3 * n + nbl[o], nbl[n + o]
 
 
 @njit_uncounted

@@ -48,7 +48,9 @@ P_MU_IMPACT = 38
 P_TWO_RATE = 39
 # benchmark switch set by Patch.set_skips: the moving grains' neighbour lists (1) or cell queries only (0)
 P_NEIGHBOUR_LISTS = 40
-N_PARAMS = 41
+# benchmark switch set by Patch.set_skips: isolated free grains take a step's sub-steps in one go (1) or not (0)
+P_ISOLATED = 41
+N_PARAMS = 42
 
 
 @dataclasses.dataclass(frozen=True)
@@ -275,4 +277,5 @@ class PhysicsOptions:
         a[P_PATHS] = MOVING_CONTACTS[self.moving_contacts]
         a[P_TWO_RATE] = SUBSTEP_RATES[self.substep_rates]
         a[P_NEIGHBOUR_LISTS] = 1.0
+        a[P_ISOLATED] = 1.0
         return a

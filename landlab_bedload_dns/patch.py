@@ -44,6 +44,7 @@ from .options import (
     P_FL_T0,
     P_FLOW_KIND,
     P_INV_UC,
+    P_ISOLATED,
     P_NEIGHBOUR_LISTS,
     P_RETEST_ALL,
     P_USTAR,
@@ -185,7 +186,7 @@ class Patch:
         if isinstance(self.turbulence, SyntheticTurbulence):
             self._setup_turbulence()
 
-    def set_skips(self, buried=True, unchanged_resting=True, neighbour_lists=True):
+    def set_skips(self, buried=True, unchanged_resting=True, neighbour_lists=True, isolated_free=True):
         """Switch the exact work-saving skips on or off (for the skip-savings benchmark).
 
         Parameters
@@ -200,13 +201,19 @@ class Patch:
             The moving grains' queries for their neighbours within a step
             filter a list made at its start (:mod:`.neighbours`); off: each
             is a cell query.
+        isolated_free : bool
+            A free grain that no grain and not the floor can reach within a
+            step, nor it them, takes the step's sub-steps in one go, without
+            event search (:func:`.integrator.advance_isolated`); off: it goes
+            through each sub-step with the others.
 
         The skips are exact: switching them off changes the cost, not the
-        result (to the last bit for ``neighbour_lists``).
+        result (to the last bit for ``neighbour_lists`` and ``isolated_free``).
         """
         self._skip_buried = bool(buried)
         self._par[P_RETEST_ALL] = 0.0 if unchanged_resting else 1.0
         self._par[P_NEIGHBOUR_LISTS] = 1.0 if neighbour_lists else 0.0
+        self._par[P_ISOLATED] = 1.0 if isolated_free else 0.0
         if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
             self._update_flow(first=True)
 

@@ -418,3 +418,39 @@ def test_a_moving_grain_pushes_the_one_ahead():
     assert np.all(gap > -1e-6 * d_small) and np.all(gap < 1e-3 * d_small)      # together all along
     np.testing.assert_allclose(v[-1, 0], v[-1, 1], rtol=1e-3)
     assert 0.0 < v[-1, 1] < u
+
+
+def landing_cloud(seed=3):
+    """Ten free 5 mm grains, 1.2 D apart in height, falling from 3-14 D onto a square layer of fixed ones."""
+    d, box = 0.005, 0.04
+    rng = np.random.default_rng(seed)
+    k = np.arange(8)
+    layer = np.array([[(a + 0.5) * d, (b + 0.5) * d, 0.5 * d] for a in k for b in k])
+    n_free = 10
+    free = np.c_[rng.uniform(0, box, n_free), rng.uniform(0, box, n_free), d * (3.0 + 1.2 * np.arange(n_free))]
+    pos = np.vstack([layer, free])
+    return GrainBed.from_arrays(pos, np.full(len(pos), d), np.r_[np.ones(len(layer), bool), np.zeros(n_free, bool)],
+                                box, box)
+
+
+@pytest.mark.parametrize("substep_rates", ["shared", "two_rate"])
+def test_isolated_free_grains_at_once_are_an_exact_skip(substep_rates):
+    """Grains that nothing can meet within the step take its sub-steps at once: the same run to the last bit."""
+    runs = {}
+    for on in (True, False):
+        p = Patch(landing_cloud(), dt=1e-3, substep_rates=substep_rates)
+        p.set_skips(isolated_free=on)
+        runs[on] = (p, p.run(duration=0.2))
+    (p1, r1), (p0, r0) = runs[True], runs[False]
+    d1, d0 = r1.diagnostics, r0.diagnostics
+    # most of the fall is isolated; the landings (impacts on the layer and on each other) are not
+    assert d1["isolated_grain_substeps"] > 0.3 * d1["grain_substeps"]
+    assert d0["isolated_grain_substeps"] == 0
+    assert d1["stick_stationary"] + d1["rebound_stationary"] >= 10
+    np.testing.assert_array_equal(p1.bed.positions, p0.bed.positions)
+    np.testing.assert_array_equal(p1.bed.velocities, p0.bed.velocities)
+    np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
+    np.testing.assert_array_equal(r1.events, r0.events)
+    for name in d0:
+        if not name.startswith("neighbour_queries") and name != "isolated_grain_substeps":
+            assert d1[name] == d0[name], name

@@ -26,8 +26,8 @@ def cloud_with_lists(seed, skin, n_moving=200):
     gconst[:, 0] = 0.5 * d
     moving = rng.choice(len(d), n_moving, replace=False).astype(np.int64)
     nbl, nbf = new_lists(len(d), 64 * len(d), True)
-    build_lists(7, moving, n_moving, p, gconst, skin, length, width, cl.levels, cl.z0, cl.head, cl.next,
-                np.empty(len(d), dtype=np.int64), nbl, nbf)
+    build_lists(7, moving, n_moving, np.zeros(len(d), bool), p, gconst, skin, length, width, cl.levels, cl.z0,
+                cl.head, cl.next, np.empty(len(d), dtype=np.int64), nbl, nbf)
     return rng, p, gconst, length, width, cl, moving, nbl, nbf
 
 
