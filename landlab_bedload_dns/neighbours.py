@@ -196,9 +196,8 @@ def neighbours(o, x, reach, cand, pos, gconst, length, width, levels, z0, head, 
     ``x`` lies on the way of grain ``o`` through the step: its list answers
     when it can, a cell query otherwise.  Returns how many.
     """
-    n = pos.shape[0]
-    cnt = nbl[n + o]
-    if nbf[F_STEP] >= 0.0 and nbl[2 * n + o] == int(nbf[F_STEP]) and cnt >= 0:
+    start, cnt = last_list(o, nbl, nbf)
+    if cnt >= 0:
         dx = min_image(x[0] - nbf[_F_POS + 3 * o], length)
         dy = min_image(x[1] - nbf[_F_POS + 3 * o + 1], width)
         dz = x[2] - nbf[_F_POS + 3 * o + 2]
@@ -206,6 +205,6 @@ def neighbours(o, x, reach, cand, pos, gconst, length, width, levels, z0, head, 
         spare = (1.0 - 1e-9) * nbf[F_SKIN] - (reach - gconst[o, R_COLUMN]) - nbf[F_DRIFT]
         if spare >= 0.0 and dx * dx + dy * dy + dz * dz <= spare * spare:
             nbf[F_LISTED] += 1.0
-            return within_reach(x, reach, nbl, 3 * n + nbl[o], cnt, cand, pos, gconst, length, width)
+            return within_reach(x, reach, nbl, start, cnt, cand, pos, gconst, length, width)
     nbf[F_CELLS] += 1.0
     return _cell_neighbours(x, reach, cand, pos, gconst, length, width, levels, z0, head, nxt)
