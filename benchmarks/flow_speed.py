@@ -1,6 +1,6 @@
 """Speed of the reference scene under flow (issue 4): simulated seconds per wall second.
 
-Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints two Markdown tables.
+Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints three Markdown tables.
 
 1. The reference bed (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, seed 1) at tau* = 0.06,
    0.1 and 0.2, steady (A = 0) and with the synthetic record (A = 1): after a spin-up, the
@@ -16,6 +16,9 @@ Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints two Markd
    the grain centre instead of four Gauss points.  The differences bound the cost of sheltering
    and of the profile integration; the rest is contacts and collisions (event location, state
    changes, REST tests).
+3. Where the time of a step goes, measured without changing the run: each spun-up scene of table 1,
+   copied, runs the window again with ``profile=True`` (``landlab_bedload_dns.costs``: the kernel's
+   phases timed by the cycle counter), and the share of each phase is printed, a column per scene.
 """
 
 import argparse
@@ -47,12 +50,14 @@ def main(argv=None):
           "grain-sub-steps / step | events / step | REST re-tests / step |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     spun = None
+    scenes = {}
     for tau in (0.06, 0.1, 0.2):
         for turb in (None, "synthetic"):
             patch = Patch(bed, shields=tau, turbulence=turb, amplitude=1.0, seed=1)
             patch.run(duration=spinup)
             if tau == 0.1 and turb is None:
                 spun = copy.deepcopy(patch)
+            scenes[f"{tau}, {'A = 1' if turb else 'steady'}"] = copy.deepcopy(patch)
             base = None
             for c, rates in ((0.05, "shared"), (0.05, "two_rate"), (0.2, "shared"), (0.2, "two_rate")):
                 p = copy.deepcopy(patch)
@@ -77,6 +82,22 @@ def main(argv=None):
         wall, _ = timed(p, window)
         base = base or wall
         print(f"| {name} | {wall:.2f} | {wall / base:.2f} |", flush=True)
+    print()
+    cost_table(scenes, window)
+
+
+def cost_table(scenes, window):
+    """Table 3: the share of the run in each phase (%), a column per scene, from profiled runs."""
+    shares = {}
+    for name, patch in scenes.items():
+        res = copy.deepcopy(patch).run(duration=window, profile=True)
+        total = sum(res.costs.values())
+        shares[name] = {k: 100.0 * v / total for k, v in res.costs.items()}
+    phases = list(next(iter(shares.values())))
+    print("| phase (% of the run) | " + " | ".join(f"tau* = {n}" for n in shares) + " |")
+    print("|---|" + "---|" * len(shares))
+    for k in phases:
+        print(f"| {k} | " + " | ".join(f"{shares[n][k]:.1f}" for n in shares) + " |")
 
 
 if __name__ == "__main__":

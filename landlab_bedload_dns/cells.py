@@ -88,16 +88,23 @@ def cell_remove(levels, z0, head, nxt, grain_class, positions, i):
 
 
 @njit_uncounted
-def cell_move(levels, z0, head, nxt, grain_class, positions, i, x, y, z):
-    """Move grain ``i`` to ``(x, y, z)``, changing cells only if it leaves its own."""
+def cell_move(levels, z0, head, nxt, grain_class, positions, i, x, y, z, old=-1):
+    """Move grain ``i`` to ``(x, y, z)``, changing cells only if it leaves its own; returns its cell.
+
+    ``old``, if given (not negative), is the cell it is in: a caller moving
+    the same grain again passes what the last move returned.
+    """
     lev = grain_class[i]
-    old = _cell_index(levels, lev, positions[i, 0], positions[i, 1], positions[i, 2], z0)
-    if _cell_index(levels, lev, x, y, z, z0) != old:
+    if old < 0:
+        old = _cell_index(levels, lev, positions[i, 0], positions[i, 1], positions[i, 2], z0)
+    new = _cell_index(levels, lev, x, y, z, z0)
+    if new != old:
         cell_remove(levels, z0, head, nxt, grain_class, positions, i)
         positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
         cell_insert(levels, z0, head, nxt, grain_class, positions, i)
     else:
         positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
+    return new
 
 
 @njit_uncounted

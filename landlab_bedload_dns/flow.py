@@ -165,8 +165,29 @@ def _surface_update(surface, changed, old_positions, positions, radii, candidate
     return surface
 
 
+@njit(cache=True)
+def changed_grains(positions, state, old_positions, old_state):
+    """Indices of the grains that moved or changed state since ``old_positions``, ``old_state``.
+
+    Examples
+    --------
+    >>> p = np.zeros((3, 3)); q = p.copy(); q[2, 1] = 1e-9
+    >>> changed_grains(q, np.array([0, 1, 2]), p, np.array([0, 3, 2])).tolist()
+    [1, 2]
+    """
+    n = positions.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if (state[i] != old_state[i] or positions[i, 0] != old_positions[i, 0]
+                or positions[i, 1] != old_positions[i, 1] or positions[i, 2] != old_positions[i, 2]):
+            out[k] = i
+            k += 1
+    return out[:k].copy()
+
+
 def _stationary(bed):
-    return np.isin(bed.state, (REST, FIXED))
+    return (bed.state == REST) | (bed.state == FIXED)
 
 
 def surface_grains(bed, cells=None):

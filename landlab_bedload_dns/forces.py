@@ -100,7 +100,10 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
     ``kind`` selects the uniform stream ``u_uniform`` (whole grain exposed) or
     the log law with friction velocity ``u_star`` over datum ``z_d``.
     """
-    full = kind == FLOW_UNIFORM or zc - r >= z_d + z0
+    if kind == FLOW_UNIFORM:
+        return uniform_flow_force(zc, r, vx, vy, vz, factor, u_uniform, row, off, nterm, rho, nu, law, cd_const,
+                                  lift_coefficient)
+    full = zc - r >= z_d + z0
     if full:
         z_bed = zc - r
         t_lo = -0.5 * math.pi
@@ -112,20 +115,20 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
             return 0.0, 0.0, 0.0
         area = r * r * (0.5 * math.pi - t_lo - math.sin(t_lo) * math.cos(t_lo))
     vp2 = vy * vy + vz * vz
-    mid = 0.5 * (0.5 * math.pi + t_lo)
-    span = 0.5 * (0.5 * math.pi - t_lo)
-    # a uniform stream is the same at every height: one node is exact
-    n_nodes = 1 if centre_only or kind == FLOW_UNIFORM else 4
+    if centre_only:
+        tx, ty, tz, ts = _node_terms(zc, 1.0, z_bed, vx, vy, vz, vp2, factor, kind, u_uniform, u_star, z_d, z0,
+                                     row, off, nterm)
+        return _drag(0.0 + tx, 0.0 - ty, 0.0 - tz, 0.0 + ts, 0.0 + 1.0, zc, r, z_bed, vx, factor, kind, u_uniform,
+                     u_star, z_d, z0, row, off, nterm, rho, nu, law, cd_const, lift_coefficient, area)
     ax = 0.0
     ay = 0.0
     az = 0.0
     sq = 0.0
     wsum = 0.0
-    for k in range(n_nodes):
-        if n_nodes == 1:
-            z = zc
-            w = 1.0
-        elif full:
+    mid = 0.5 * (0.5 * math.pi + t_lo)
+    span = 0.5 * (0.5 * math.pi - t_lo)
+    for k in range(4):
+        if full:
             w = _FULL_W[k]
             z = zc + r * _FULL_SIN[k]
         else:
@@ -133,16 +136,56 @@ def fluid_force(zc, r, vx, vy, vz, factor, kind, u_uniform, u_star, z_d, z0, row
             c = math.cos(th)
             w = _GL_W[k] * c * c
             z = zc + r * math.sin(th)
-        u = 0.0
-        if z >= z_bed:
-            u = factor * profile_velocity(z, kind, u_uniform, u_star, z_d, z0) * shelter_at(z, row, off, nterm)
-        rel = u - vx
-        mag = math.sqrt(rel * rel + vp2)
-        ax += w * mag * rel
-        ay -= w * mag * vy
-        az -= w * mag * vz
-        sq += w * mag * mag
+        tx, ty, tz, ts = _node_terms(z, w, z_bed, vx, vy, vz, vp2, factor, kind, u_uniform, u_star, z_d, z0, row,
+                                     off, nterm)
+        ax += tx
+        ay -= ty
+        az -= tz
+        sq += ts
         wsum += w
+    return _drag(ax, ay, az, sq, wsum, zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm,
+                 rho, nu, law, cd_const, lift_coefficient, area)
+
+
+@njit_uncounted
+def uniform_flow_force(zc, r, vx, vy, vz, factor, u_uniform, row, off, nterm, rho, nu, law, cd_const,
+                       lift_coefficient):
+    """:func:`fluid_force` in the uniform stream ``u_uniform``: one node at the centre, the whole grain exposed.
+
+    A function of its own, so that the kernels of a still-water or
+    uniform-flow run compile it without the log law's four nodes.
+    """
+    z_bed = zc - r
+    area = math.pi * r * r
+    if nterm == 0 and lift_coefficient <= 0.0:
+        # unsheltered and without lift (every still-water run): the same sums, written out
+        tx, ty, tz, ts = _node_terms(zc, 1.0, z_bed, vx, vy, vz, vy * vy + vz * vz, factor, FLOW_UNIFORM, u_uniform,
+                                     0.0, 0.0, 0.0, row, 0, 0)
+        return _drag(0.0 + tx, 0.0 - ty, 0.0 - tz, 0.0 + ts, 0.0 + 1.0, zc, r, z_bed, vx, factor, FLOW_UNIFORM,
+                     u_uniform, 0.0, 0.0, 0.0, row, 0, 0, rho, nu, law, cd_const, 0.0, area)
+    tx, ty, tz, ts = _node_terms(zc, 1.0, z_bed, vx, vy, vz, vy * vy + vz * vz, factor, FLOW_UNIFORM, u_uniform,
+                                 0.0, 0.0, 0.0, row, off, nterm)
+    return _drag(0.0 + tx, 0.0 - ty, 0.0 - tz, 0.0 + ts, 0.0 + 1.0, zc, r, z_bed, vx, factor, FLOW_UNIFORM,
+                 u_uniform, 0.0, 0.0, 0.0, row, off, nterm, rho, nu, law, cd_const, lift_coefficient, area)
+
+
+@njit_uncounted
+def _node_terms(z, w, z_bed, vx, vy, vz, vp2, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm):
+    """A quadrature node's share of the drag sums: ``w |u_rel| u_rel`` (x, then y and z without their sign) and
+    ``w |u_rel|**2``."""
+    u = 0.0
+    if z >= z_bed:
+        u = factor * profile_velocity(z, kind, u_uniform, u_star, z_d, z0) * shelter_at(z, row, off, nterm)
+    rel = u - vx
+    mag = math.sqrt(rel * rel + vp2)
+    wm = w * mag
+    return wm * rel, wm * vy, wm * vz, wm * mag
+
+
+@njit_uncounted
+def _drag(ax, ay, az, sq, wsum, zc, r, z_bed, vx, factor, kind, u_uniform, u_star, z_d, z0, row, off, nterm, rho, nu,
+          law, cd_const, lift_coefficient, area):
+    """The force from the node sums (``sq`` sets ``C_D``; ``wsum`` normalises to the area), lift added."""
     cd = drag_coefficient(math.sqrt(sq / wsum) * 2.0 * r / nu, law, cd_const)
     k_d = 0.5 * rho * cd * area / wsum
     fz = k_d * az

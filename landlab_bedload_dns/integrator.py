@@ -54,8 +54,12 @@ from .contacts import (
     unit,
     wrap_coordinate,
 )
-from .flow import FLOW_LOG_LAW, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at, shelter_terms
-from .forces import fluid_force
+from .costs import (PH_EVENT_LOCATION, PH_EVENT_RESOLUTION, PH_EVENT_SEARCH, PH_INTEGRATION, PH_ISOLATED, PH_LISTS,
+                    PH_MOVING_CONTACTS, PH_NEIGHBOURS, PH_OVERLAP_UNDO, PH_PATH_SETUP, PH_REST_TESTS, PH_SERIES,
+                    PH_SETTLING, PH_SHELTERING, PH_STANDING, PH_SUBSTEP_COUNT, PH_TURBULENCE, PH_TWO_RATES, lap)
+from .flow import (FLOW_LOG_LAW, FLOW_UNIFORM, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at,
+                   shelter_terms)
+from .forces import fluid_force, uniform_flow_force
 from .neighbours import F_CELLS, F_LISTED, build_lists, last_list, neighbours, new_lists, note_move
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
@@ -228,10 +232,15 @@ def _force_on(i, x, v, gconst, par):
     w = (par[P_RHO_S] - par[P_RHO]) * vol
     fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
     if par[P_DRAG_ON] > 0.0 and gconst[i, G_EXPOSED] > 0.0:
-        dx, dy, dz = fluid_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR], int(par[P_FLOW_KIND]),
-                                 par[P_UX], par[P_USTAR], par[P_ZD], par[P_Z0], gconst[i], G_SHEL,
-                                 int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU], int(par[P_DRAG_LAW]), par[P_CD],
-                                 par[P_CENTRE] > 0.0, par[P_CL])
+        if par[P_FLOW_KIND] == FLOW_UNIFORM:        # (its own compiled path: still water runs the most steps)
+            dx, dy, dz = uniform_flow_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR], par[P_UX],
+                                            gconst[i], G_SHEL, int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU],
+                                            int(par[P_DRAG_LAW]), par[P_CD], par[P_CL])
+        else:
+            dx, dy, dz = fluid_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR],
+                                     int(par[P_FLOW_KIND]), par[P_UX], par[P_USTAR], par[P_ZD], par[P_Z0], gconst[i],
+                                     G_SHEL, int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU], int(par[P_DRAG_LAW]),
+                                     par[P_CD], par[P_CENTRE] > 0.0, par[P_CL])
         fx += dx
         fy += dy
         fz += dz
@@ -699,8 +708,8 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
             cand[k] = cand[q]
             k += 1
     nc = k
-    code, _, _ = find_event(m, state[m], xm, vm, contacts[m, 0], contacts[m, 1], cand, nc, pos, gconst, par, length,
-                            width, traj, traj_i, stamp, t_m)
+    code, _, _, _ = find_event(m, state[m], xm, vm, contacts[m, 0], contacts[m, 1], cand, nc, pos, gconst, par,
+                               length, width, traj, traj_i, stamp, t_m, -1)
     return code != _IMPACT and code != _FLOOR
 
 
@@ -754,20 +763,23 @@ def _deeper(j, gap, worst, code, partner):
 
 
 @njit_uncounted
-def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
+def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem,
+               target):
     """First kind of event at trial state ``(x, v)``, when ``t_rem`` of the sub-step is left.
 
     Moving grains are met where their own path puts them at that time
     (:func:`path_centre`), not where they now stand.  Returns ``(code,
-    partner, min_gap)``: an impact with grain ``partner`` (the deepest
-    overlap), the floor, or a contact loss (``partner`` 0 for ``ca``, 1 for
-    ``cb``, 2 for both); ``min_gap`` is the smallest relative gap to grains
-    that are not contacts.
+    partner, min_gap, target_gap)``: an impact with grain ``partner`` (the
+    deepest overlap, so ``min_gap`` is its gap), the floor, or a contact loss
+    (``partner`` 0 for ``ca``, 1 for ``cb``, 2 for both); ``min_gap`` is the
+    smallest relative gap to grains that are not contacts, ``target_gap`` that
+    of grain ``target`` among them (NaN if it is not; -1: none asked).
     """
     r = gconst[i, G_R]
     code = 0
     partner = -1
     worst = 1e300
+    target_gap = math.nan
     n_path = 0
     for q in range(ncand):
         j = cand[q]
@@ -777,33 +789,39 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
             n_path += 1         # met on its path, below
             continue
         c = image_near(j, x, pos, length, width)
-        worst, code, partner = _deeper(j, (norm(sub(x, c)) - r - gconst[j, G_R]) / r, worst, code, partner)
+        gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r
+        if j == target:
+            target_gap = gap
+        worst, code, partner = _deeper(j, gap, worst, code, partner)
     if n_path > 0:
         for q in range(ncand):
             j = cand[q]
             if j == i or j == ca or j == cb or traj_i[j, TI_STAMP] != stamp:
                 continue
             c = path_centre(j, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
-            worst, code, partner = _deeper(j, (norm(sub(x, c)) - r - gconst[j, G_R]) / r, worst, code, partner)
+            gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r
+            if j == target:
+                target_gap = gap
+            worst, code, partner = _deeper(j, gap, worst, code, partner)
     if code == 0 and x[2] - r < -_OVERLAP_EPS * r:
-        return _FLOOR, -1, worst
+        return _FLOOR, -1, worst, target_gap
     if code != 0:
-        return code, partner, worst
+        return code, partner, worst, target_gap
     if st == ROLL1:
         c = image_near(ca, x, pos, length, width)
         if roll1_normal_force(i, x, v, c, r + gconst[ca, G_R], gconst, par) < 0.0:
-            return _LOSS, 0, worst
+            return _LOSS, 0, worst, target_gap
     elif st == ROLL2:
         c1 = image_near(ca, x, pos, length, width)
         c2 = image_near(cb, x, pos, length, width)
         n1, n2 = roll2_normal_forces(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], gconst, par)
         if n1 < 0.0 and n2 < 0.0:
-            return _LOSS, 2, worst
+            return _LOSS, 2, worst, target_gap
         if n1 < 0.0:
-            return _LOSS, 0, worst
+            return _LOSS, 0, worst, target_gap
         if n2 < 0.0:
-            return _LOSS, 1, worst
-    return 0, -1, worst
+            return _LOSS, 1, worst, target_gap
+    return 0, -1, worst, target_gap
 
 
 @njit_uncounted
@@ -836,13 +854,16 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
 
 
 @njit_uncounted
-def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par, length,
-                 width, traj, traj_i, stamp):
+def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par,
+                 length, width, traj, traj_i, stamp):
     """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
 
     Trial steps start from ``(x0, v0)``, whose rates ``d0`` they share
-    (:func:`initial_rate`).  The event at the full step is bracketed in ``[0, 1]`` and narrowed by
-    false position with the Illinois rule on :func:`event_value`; whenever a
+    (:func:`initial_rate`); ``gap1`` is the smallest gap :func:`find_event`
+    found at the full step ``(x1, v1)`` (an impact's, there).  The event at
+    the full step is bracketed in ``[0, 1]`` and narrowed by false position
+    with the Illinois rule on :func:`event_value` (for an impact, the gap
+    the event search at the trial point already worked out); whenever a
     trial point shows another event, that one becomes the target (it comes
     first).  Stops when the grain at ``lo`` is within ``2 * 1e-9`` of its
     radius of the contact (1e-9 of its weight for a contact loss), or when
@@ -855,7 +876,11 @@ def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand,
     gap_lo = 1.0
     f_lo = event_value(i, st, x0, v0, ca, cb, code, partner, pos, gconst, par, length, width,
                        traj, traj_i, stamp, t_left)
-    f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, 0.0)
+    if code == _IMPACT:
+        f_hi = gap1 + _OVERLAP_EPS
+    else:
+        f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp,
+                           0.0)
     g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
     weight = (par[P_RHO_S] - par[P_RHO]) * gconst[i, G_VOL] * g_mag + 1e-300
     side = 0
@@ -874,14 +899,17 @@ def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand,
             s = 0.5 * (lo + hi)
         xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
         t_m = (1.0 - s) * t_left
-        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                   traj, traj_i, stamp, t_m)
+        c_m, p_m, g_m, g_target = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                             traj, traj_i, stamp, t_m, partner if code == _IMPACT else -1)
         if c_m == 0:
             lo = s
             xl, vl = xm, vm
             gap_lo = g_m
-            f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
-                               traj, traj_i, stamp, t_m)
+            if code == _IMPACT:
+                f_lo = g_target + _OVERLAP_EPS
+            else:
+                f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
+                                   traj, traj_i, stamp, t_m)
             if side == -1:
                 f_hi *= 0.5
             side = -1
@@ -896,8 +924,11 @@ def locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left, cand,
                 f_lo *= 0.5
             else:
                 side = 1
-            f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
-                               traj, traj_i, stamp, t_m)
+            if code == _IMPACT:
+                f_hi = g_m + _OVERLAP_EPS
+            else:
+                f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
+                                   traj, traj_i, stamp, t_m)
     return lo, hi, xl, vl, gap_lo, code, partner
 
 
@@ -922,11 +953,14 @@ def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
 
 
 @njit_uncounted
-def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf):
-    """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current (and the lists' drift)."""
+def move_to(i, x, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf, cell=-1):
+    """Set grain ``i``'s centre to ``x`` wrapped into the box; keep its cell current (and the lists' drift).
+
+    Returns its cell (``cell``: the one it is in, if known; see ``cells.cell_move``).
+    """
     note_move(i, x, pos, length, width, nbl, nbf)
-    cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length), wrap_coordinate(x[1], width),
-              x[2])
+    return cell_move(levels, z0, head, nxt, gclass, pos, i, wrap_coordinate(x[0], length),
+                     wrap_coordinate(x[1], width), x[2], cell)
 
 
 @njit_uncounted
@@ -1347,14 +1381,15 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres,
-                  rsum, margin, traj, traj_i, stamp, queue, qinfo):
+                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
     Events on the way are resolved in time order: other moving grains are met
     on their own paths through the sub-step (:func:`path_point`), ``margin``
     (m) being the farthest one can be from where it now stands.  The grain's
-    own path is recorded in ``traj`` as it goes.
+    own path is recorded in ``traj`` as it goes.  ``clock``: :mod:`.costs`.
     """
+    lap(clock, PH_INTEGRATION)
     t_left = t_left0
     stalls = 0
     ncand = 0
@@ -1387,10 +1422,13 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             return LOST
         r = gconst[i, G_R]
         reach = r + 2.0 * norm(sub(x1, x0)) + _TOUCH_TOL * r + margin
+        lap(clock, PH_NEIGHBOURS)
         ncand = neighbours(i, x0, reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
-        code, partner, gap = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                        traj, traj_i, stamp, 0.0)
+        lap(clock, PH_EVENT_SEARCH)
+        code, partner, gap, _ = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                           traj, traj_i, stamp, 0.0, -1)
         if code == 0:
+            lap(clock, PH_INTEGRATION)
             move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
             for a in range(3):
                 vel[i, a] = v1[a]
@@ -1398,6 +1436,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             fdiag[F_MAX_OVERLAP] = max(fdiag[F_MAX_OVERLAP], -gap * r)
             return OK
         # locate the event: the largest fraction of t_left that is still event-free
+        lap(clock, PH_EVENT_LOCATION)
         counts[C_BISECTIONS] += 1
         lo = 0.0
         hi = 1.0
@@ -1405,14 +1444,15 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
         xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
-        c_m, p_m, g_m = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                   traj, traj_i, stamp, (1.0 - s_min) * t_left)
+        c_m, p_m, g_m, _ = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                      traj, traj_i, stamp, (1.0 - s_min) * t_left, -1)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
-            lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, d0, x1, v1, ca, cb, code, partner, t_left,
-                                                              cand, ncand, pos, gconst, par, length, width, traj,
-                                                              traj_i, stamp)
+            lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, d0, x1, v1, gap, ca, cb, code, partner,
+                                                              t_left, cand, ncand, pos, gconst, par, length, width,
+                                                              traj, traj_i, stamp)
+        lap(clock, PH_EVENT_RESOLUTION)
         if lo == 0.0:
             counts[C_STALLED] += 1
             stalls += 1
@@ -1480,8 +1520,10 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)
             break
+        lap(clock, PH_INTEGRATION)
     else:
         counts[C_STALLED] += 1
+    lap(clock, PH_STANDING)
     # it stops (rest, floor), waits or is stuck where it is for the rest of the sub-step
     stand_still(i, t_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head,
                 nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
@@ -2246,8 +2288,10 @@ def advance_isolated(i, n_sub, h, own, pos, vel, gconst, par, length, width, lev
         path[k, 0], path[k, 1], path[k, 2] = x1
         x = (wrap_coordinate(x1[0], length), wrap_coordinate(x1[1], width), x1[2])
         v = v1
+    cell = -1
     for k in range(n_sub):
-        move_to(i, (path[k, 0], path[k, 1], path[k, 2]), pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
+        cell = move_to(i, (path[k, 0], path[k, 1], path[k, 2]), pos, length, width, levels, z0, head, nxt, gclass,
+                       nbl, nbf, cell)
     for a in range(3):
         vel[i, a] = v[a]
     return True
@@ -2288,9 +2332,10 @@ def advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel
 
 
 @njit(cache=True)
-def end_run(owned, par, nbf, counts):
+def end_run(owned, par, nbf, counts, clock):
     """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off,
-    count the neighbour queries."""
+    count the neighbour queries, end the phase running (:mod:`.costs`)."""
+    lap(clock, -1)
     hold(owned)
     counts[C_NB_LISTED] += int(nbf[F_LISTED])
     counts[C_NB_CELLS] += int(nbf[F_CELLS])
@@ -2300,7 +2345,7 @@ def end_run(owned, par, nbf, counts):
 @njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
-              series, fraction, d_min, r_max):
+              series, fraction, d_min, r_max, clock):
     """Advance the patch ``n_steps`` steps of ``dt``, from step ``step0`` of its life.
 
     Step ``k`` of the patch starts at ``t = k dt`` exactly (a product, not a
@@ -2315,6 +2360,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
     (read only when the amplitude ``par[P_AMP]`` is not zero).
 
+    ``clock`` times the phases of the steps when profiling is on (:mod:`.costs`).
+
     Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
     velocity became non-finite) or TOO_MANY_SUBSTEPS.
     """
@@ -2327,6 +2374,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         borrowed(dirty), borrowed(dirty_list), borrowed(ndirty)
     counts, fdiag, events, nev, series, fraction = borrowed(counts), borrowed(fdiag), borrowed(events), \
         borrowed(nev), borrowed(series), borrowed(fraction)
+    clock = borrowed(clock)
     # a new epoch of the force cache (par and gconst may have changed since the last call)
     par[P_FC_EPOCH] = abs(par[P_FC_EPOCH]) + 1.0
     n = pos.shape[0]
@@ -2374,8 +2422,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
     t = step0 * dt
     for step in range(n_steps):
+        lap(clock, PH_TURBULENCE)
         if par[P_AMP] != 0.0:
             update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
+        lap(clock, PH_SHELTERING)
         if sheltered:
             z_cap = math.nan            # worked out for the first grain that needs it
             for q in range(nmov[0]):
@@ -2391,6 +2441,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                                      nxt, buf, gconst[i], G_SHEL, z_cap)
                 gconst[i, G_FC_EPOCH] = 0.0         # its kept force had the old sheltering
                 gconst[i, G_SX], gconst[i, G_SY], gconst[i, G_SZ] = pos[i, 0], pos[i, 1], pos[i, 2]
+        lap(clock, PH_REST_TESTS)
         if par[P_RETEST_ALL] > 0.0:         # the skip of unchanged resting grains switched off
             for i in range(pos.shape[0]):
                 if state[i] == REST:
@@ -2398,6 +2449,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     mark_dirty(i, dirty, dirty_list, ndirty)
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
                        nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
+        lap(clock, PH_SUBSTEP_COUNT)
         for q in range(nmov[0]):
             i = moving[q]
             step_of[i] = step0 + step
@@ -2405,7 +2457,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
+            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
@@ -2414,16 +2466,19 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         skin = (_NB_SKIN_STEPS * n_sub + _NB_SKIN_SUBSTEPS) * par[P_SUBSTEP] * d_min
         # free grains that nothing can meet within the step take their sub-steps now, in one go
         # (and need no list); grains that may take the slow rate are left to it
+        lap(clock, PH_ISOLATED)
         n_iso = 0
         if par[P_ISOLATED] > 0.0:
             slow_limit = _SLOW_TRAVEL * par[P_SUBSTEP] * d_min if two_rate and n_sub > 1 else -1.0
             n_iso = advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel, state, gconst, par,
                                             length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, iso,
                                             iso_list, iso_path, counts)
+        lap(clock, PH_LISTS)
         build_lists(step0 + step, moving, nmov[0], iso, pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
                     nbl, nbf)
         # two rates: grains that one sub-step of the whole step keeps within c D_min / 10,
         # and that no fast grain can reach, take that one, after the others' sub-steps
+        lap(clock, PH_TWO_RATES)
         n_slow = 0
         if two_rate and n_sub > 1:
             n_slow = mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow_mover,
@@ -2440,9 +2495,11 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     if slow_mover[g] and has_path(g, traj_i, stamp):
                         slow_mover[g] = False
             counts[C_SUBSTEPS] += 1
+            lap(clock, PH_MOVING_CONTACTS)
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
                                   nbl, nbf, cand, moving, nmov, slow_mover, tier, iso, pair_i, pair_j, pair_n,
                                   pair_k, pair_lam, counts)
+            lap(clock, PH_PATH_SETUP)
             nm = nmov[0]
             if paths:
                 stamp += 1
@@ -2488,20 +2545,23 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
-                                     queue, qinfo)
+                                     queue, qinfo, clock)
                 if code != OK:
-                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
+                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
                     return code, step, i
+            lap(clock, PH_OVERLAP_UNDO)
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
                               levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp,
                               counts)
+        lap(clock, PH_SETTLING)
         for q in range(n_iso):
             iso[iso_list[q]] = False
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
                            step0 + step, dt)
+        lap(clock, PH_SERIES)
         q_sum = 0.0
         v_sum = 0.0
         n_fast = 0
@@ -2522,5 +2582,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 2] = v_sum
         series[step, 3] = n_fast
         series[step, 4] = v_fast
-    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts)
+    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
     return OK, n_steps, -1

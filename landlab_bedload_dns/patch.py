@@ -16,11 +16,13 @@ A 1 mm grain released in still water lands too slowly to rebound
 """
 
 import math
+import time
 
 import numpy as np
 import xarray as xr
 from tqdm import tqdm
 
+from . import costs
 from . import integrator as kern
 from ._validation import non_negative, positive
 from .bed import GrainBed
@@ -33,6 +35,7 @@ from .flow import (
     TurbulenceRecord,
     _surface_kernel,
     _surface_update,
+    changed_grains,
     exposed_grains,
     surface_grains,
 )
@@ -315,21 +318,26 @@ class Patch:
     def _update_flow(self, first=False):
         """Datum from the current crest; exposure and sheltering of stationary grains (PHYSICS.md §3.1, §3.3)."""
         bed = self.bed
-        top = bed.positions[:, 2] + bed.radii
-        stationary = np.isin(bed.state, (REST, FIXED))
-        candidates = stationary if first else stationary & (top > self._par[P_ZD] - 4.0 * self._r_max)
+        radii = bed.radii
+        top = bed.positions[:, 2] + radii
+        stationary = (bed.state == REST) | (bed.state == FIXED)
+        cut = self._par[P_ZD] - 4.0 * self._r_max
+        candidates = stationary if first else stationary & (top > cut)
         c = self._cells
         # what changed since the last refresh: grains that moved or changed state
         changed = None
         if not first and self._refresh_positions is not None:
-            changed = np.nonzero(np.any(bed.positions != self._refresh_positions, axis=1)
-                                 | (bed.state != self._refresh_state))[0]
+            changed = changed_grains(bed.positions, bed.state, self._refresh_positions, self._refresh_state)
         if changed is not None and getattr(self, "_surface_zd", None) == self._par[P_ZD]:
-            # the same candidate rule as last time: only grains under those that changed are tested again
-            surface = _surface_update(self._surface, changed, self._refresh_positions, bed.positions, bed.radii,
+            # the same candidate rule as last time: only grains under those that changed are tested again,
+            # and of those only the ones that were candidates or are (no other grain covers a top point)
+            old = self._refresh_state[changed]
+            was = ((old == REST) | (old == FIXED)) & (self._refresh_positions[changed, 2] + radii[changed] > cut)
+            covering = changed[was | candidates[changed]]
+            surface = _surface_update(self._surface, covering, self._refresh_positions, bed.positions, radii,
                                       candidates, bed.length, bed.width, c.levels, c.z0, c.head, c.next)
         else:
-            surface = _surface_kernel(bed.positions, bed.radii, candidates, bed.length, bed.width, c.levels, c.z0,
+            surface = _surface_kernel(bed.positions, radii, candidates, bed.length, bed.width, c.levels, c.z0,
                                       c.head, c.next)
         self._surface, self._surface_zd = surface, float(self._par[P_ZD]) if not first else None
         z_c = float(np.mean(top[surface])) if surface.any() else 0.0
@@ -345,8 +353,10 @@ class Patch:
         near = np.ones(bed.n_grains, dtype=bool)
         if not moved and changed is not None:
             near[:] = False
-            kern.shelter_neighbourhood(changed, self._refresh_positions, bed.positions, self._gconst, self._par,
-                                       c.levels, c.z0, c.head, c.next, near)
+            # a grain in flight then and now shelters none (``shelter_terms``)
+            flying = (bed.state[changed] == FREE) & (self._refresh_state[changed] == FREE)
+            kern.shelter_neighbourhood(changed[~flying], self._refresh_positions, bed.positions, self._gconst,
+                                       self._par, c.levels, c.z0, c.head, c.next, near)
         self._refresh_positions = bed.positions.copy()
         self._refresh_state = bed.state.copy()
         return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
@@ -401,7 +411,7 @@ class Patch:
             self._fluct = self._fluct[keep_from:].copy()
             self._par[P_FL_ORIGIN] = float(origin + keep_from)
 
-    def run(self, duration, spinup=0.0, record_every=None, progress=False):
+    def run(self, duration, spinup=0.0, record_every=None, progress=False, profile=False):
         """Integrate ``spinup`` then ``duration`` seconds; measure over ``duration``.
 
         Parameters
@@ -414,6 +424,9 @@ class Patch:
             Record positions, velocities and states every this many steps.
         progress : bool
             Show a progress bar.
+        profile : bool
+            Time the phases of the steps (:mod:`.costs`) into
+            ``PatchResult.costs``; the same run, a few per cent slower.
 
         Returns
         -------
@@ -440,6 +453,11 @@ class Patch:
         records = {"time": [], "position": [], "velocity": [], "state": [], "contacts": []}
         n_surface = []
         bar = tqdm(total=total, disable=not progress, desc="patch", unit="step")
+        clock = np.zeros(costs.CLOCK_SLOTS, dtype=np.int64)
+        if profile:
+            costs.start(clock)
+        wall_start = time.perf_counter()
+        kernel_s = kernel_cycles = flow_s = 0.0
         done = 0
         while done < total:
             if done == n_spin:
@@ -452,12 +470,15 @@ class Patch:
             if record_every is not None:
                 stops.append(record_every - (done - n_spin) % record_every if done >= n_spin else n_spin - done)
             k = min(stops)
+            t0, c0 = time.perf_counter(), costs.now()
             code, steps, grain = kern.run_steps(
                 k, self.dt, self._steps, self.bed.positions, self.bed.velocities, self.bed.state, self.bed.contacts,
                 self.bed.supports, self._gconst, self._par, self._fluct, self.bed.length, self.bed.width,
                 self._cells.levels, self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class,
                 self._moving, self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag,
-                events, nev, series[done:done + k], self._fraction, self._d_min, self._r_max)
+                events, nev, series[done:done + k], self._fraction, self._d_min, self._r_max, clock)
+            kernel_cycles += costs.now() - c0
+            kernel_s += time.perf_counter() - t0
             self._steps += steps
             self.time = self._steps * self.dt
             done += steps
@@ -475,7 +496,9 @@ class Patch:
                     f"step {done} needs {grain} sub-steps (max_substeps={self.options.max_substeps}): "
                     f"dt={self.dt!r} is too large for the grain speeds; use a smaller dt")
             if self._steps % update == 0 and self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
+                t0 = time.perf_counter()
                 self._update_flow()
+                flow_s += time.perf_counter() - t0
                 if done > n_spin:
                     n_surface.append(self._n_surface)
             if record_every is not None and done > n_spin and (done - n_spin) % record_every == 0:
@@ -485,6 +508,12 @@ class Patch:
                 records["state"].append(self.bed.state.copy())
                 records["contacts"].append(self.bed.contacts.copy())
         bar.close()
+        costs.stop(clock)
+        spent = None
+        if profile:
+            spent = costs.seconds(clock, kernel_cycles / kernel_s if kernel_s > 0.0 else 1.0)
+            spent["flow_update"] = flow_s
+            spent["other"] = max(0.0, time.perf_counter() - wall_start - kernel_s - flow_s)
         if window_counts is None:
             window_counts = np.zeros_like(counts)
         floor = events[: min(nev[0], _EVENT_LOG)]
@@ -505,7 +534,7 @@ class Patch:
         return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag,
                            events[: nev[0]].copy(), records, window=(self.time - n_win * self.dt, self.time),
                            n_surface=np.mean(n_surface) if n_surface else float(surface_grains(self.bed, self._cells).sum()),
-                           fluctuation=f_series)
+                           fluctuation=f_series, costs=spent)
 
     def exposure_factors(self):
         """``(U_r / U_0)**2`` of every exposed REST grain (NaN for the others; time-mean flow)."""
@@ -577,10 +606,14 @@ class PatchResult:
         ``transitions[from][to]`` by state name, the largest overlap seen (m).
     events : (k, 8) array
         The event log (time, grain, from, to, x, y, z, partner).
+    costs : dict or None
+        With ``run(..., profile=True)``: seconds of the whole run spent in
+        each phase of the steps (``costs.PHASES``), in the flow update between
+        kernel calls (``"flow_update"``) and elsewhere (``"other"``); else None.
     """
 
     def __init__(self, patch, series, counts, window_counts, fdiag, events, records, window, n_surface,
-                 fluctuation):
+                 fluctuation, costs=None):
         self.options = patch.options
         self.dt = patch.dt
         self.seed = patch.seed
@@ -598,6 +631,7 @@ class PatchResult:
         self.class_edges = DEFAULT_CLASS_EDGES.copy()
         self.n_surface = float(n_surface)
         self.fluctuation = fluctuation
+        self.costs = costs
         self.bed = patch.bed.copy()
         names = kern.COUNT_NAMES
         trans = counts[kern.N_COUNTS:].reshape(5, 5)

@@ -20,7 +20,8 @@ from landlab_bedload_dns.flow import (
     shear_velocity_from_shields,
     shelter_factor,
 )
-from landlab_bedload_dns.forces import DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force
+from landlab_bedload_dns.forces import (DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force,
+                                        uniform_flow_force)
 from landlab_bedload_dns.options import P_ZD
 from landlab_bedload_dns.states import FIXED, FREE, REST, ROLL1, ROLL2
 
@@ -63,6 +64,11 @@ def test_drag_of_a_fully_exposed_sphere_in_uniform_flow():
     fz = fluid_force(0.1, r, 0.0, 0.0, -w, 1.0, 0, 0.0, 0.0, 0.0, 0.0, NO_SHELTER, 0, 0, RHO, NU, 0, 0.0, False,
                      0.0)[2]
     assert fz == pytest.approx(0.5 * RHO * cdw * math.pi * r * r * w * w, rel=1e-12)
+    # the kernels' own entry for a uniform stream gives the same closed forms
+    assert uniform_flow_force(0.1, r, 0.0, 0.0, 0.0, 1.0, u, NO_SHELTER, 0, 0, RHO, NU, 0, 0.0, 0.0)[0] == \
+        pytest.approx(expected, rel=1e-12)
+    assert uniform_flow_force(0.1, r, 0.0, 0.0, -w, 1.0, 0.0, NO_SHELTER, 0, 0, RHO, NU, 0, 0.0, 0.0)[2] == \
+        pytest.approx(0.5 * RHO * cdw * math.pi * r * r * w * w, rel=1e-12)
 
 
 @pytest.mark.parametrize("zc", [0.003, 0.0, -0.001, 0.01])
