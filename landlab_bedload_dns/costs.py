@@ -18,14 +18,13 @@ Examples
 >>> import numpy as np
 >>> clock = np.zeros(CLOCK_SLOTS, dtype=np.int64)
 >>> start(clock)
->>> lap(clock, PH_SERIES)
->>> lap(clock, PH_SETTLING)
->>> bool(clock[_COST + PH_SERIES] >= 0), int(clock[_LAPS])
-(True, 2)
->>> stop(clock)                    # a last mark, then off
+>>> lap(clock, PH_SERIES)          # the series phase starts
+>>> lap(clock, PH_SETTLING)        # and ends: its cycles are charged to it
+>>> stop(clock)                    # the settling phase ends; off
+>>> before = clock.copy()
 >>> lap(clock, PH_SERIES)          # off: nothing happens
->>> int(clock[_LAPS])
-3
+>>> bool((clock == before).all()), bool(clock[_COST + PH_SERIES] > 0), bool(clock[_COST + PH_TURBULENCE] == 0)
+(True, True, True)
 """
 
 from llvmlite import ir
@@ -44,8 +43,8 @@ PHASES = ("turbulence", "sheltering", "rest_tests", "substep_count", "isolated_g
  PH_EVENT_RESOLUTION, PH_STANDING, PH_OVERLAP_UNDO, PH_SETTLING, PH_SERIES) = range(len(PHASES))
 N_PHASES = len(PHASES)
 
-# the clock: on/off and the last mark, the phase running, the laps, then the cycles of each phase
-_ON, _STAMP, _PHASE, _LAPS, _COST = 0, 1, 2, 3, 4
+# the clock: on/off, the last mark and the phase running, then the cycles of each phase
+_ON, _STAMP, _PHASE, _COST = 0, 1, 2, 3
 #: Length of the clock (int64 slots).
 CLOCK_SLOTS = _COST + N_PHASES
 
@@ -70,7 +69,6 @@ def lap(clock, phase):
         clock[_COST + clock[_PHASE]] += now - clock[_STAMP]
     clock[_STAMP] = now
     clock[_PHASE] = phase
-    clock[_LAPS] += 1
 
 
 @njit(cache=True)
@@ -96,8 +94,3 @@ def now():
 def seconds(clock, cycles_per_second):
     """Seconds spent in each phase: ``{name: s}`` (in the order of :data:`PHASES`)."""
     return {name: clock[_COST + k] / cycles_per_second for k, name in enumerate(PHASES)}
-
-
-def laps(clock):
-    """How many marks the kernels made."""
-    return int(clock[_LAPS])

@@ -426,7 +426,7 @@ class Patch:
             Show a progress bar.
         profile : bool
             Time the phases of the steps (:mod:`.costs`) into
-            ``PatchResult.costs``; the same run, a few per cent slower.
+            ``PatchResult.costs``; the same run, under 1 % slower.
 
         Returns
         -------
