@@ -1823,15 +1823,18 @@ def compute_shelter(i, pos, gconst, state, par, length, width, levels, z0, head,
 
 
 @njit(cache=True)
-def shelter_neighbourhood(changed, old_pos, pos, gconst, par, levels, z0, head, nxt, near):
+def shelter_neighbourhood(changed, old_pos, pos, gconst, par, length, width, levels, z0, head, nxt, near):
     """Mark in ``near`` every grain whose sheltering a grain of ``changed`` can affect, and those grains.
 
     Grain ``i`` is sheltered by upstream grains ``j`` with
-    ``0 < x_i - x_j <= reach D_j`` and ``|y_i - y_j| < r_i + r_j``
-    (``shelter_terms``): the strip downstream of ``j`` is marked, at the place
-    it had at the last refresh (``old_pos``) and at the place it has now.
+    ``0 < x_i - x_j <= reach D_j``, lateral overlap and a top above the
+    lowest point of ``i`` the flow reaches (``shelter_terms``): the grains
+    of the strip downstream of ``j`` for which ``j`` counts so, at the place
+    it had at the last refresh (``old_pos``) or at the place it has now, are
+    marked (:func:`_may_shelter`).  The datum is the one of the last refresh.
     """
     buf = np.empty(pos.shape[0], dtype=np.int64)
+    z_flow = par[P_ZD] + par[P_Z0]
     for q in range(changed.shape[0]):
         j = changed[q]
         near[j] = True
@@ -1844,7 +1847,24 @@ def shelter_neighbourhood(changed, old_pos, pos, gconst, par, levels, z0, head, 
             # the query widens the strip by the largest radius of each size class: r_i is covered
             n = cell_query_box(levels, z0, head, nxt, place[j, 0] + ext, place[j, 1], ext, rj, -1e300, 1e300, buf)
             for a in range(n):
-                near[buf[a]] = True
+                i = buf[a]
+                if not near[i] and _may_shelter(place[j, 0], place[j, 1], place[j, 2], rj, i, pos, gconst, par,
+                                                z_flow, length, width):
+                    near[i] = True
+
+
+@njit_uncounted
+def _may_shelter(xj, yj, zj, rj, i, pos, gconst, par, z_flow, length, width):
+    """Whether a grain of radius ``rj`` at ``(xj, yj, zj)`` passes the tests of ``shelter_terms`` for grain ``i``
+    (the same expressions), its state aside."""
+    ri = gconst[i, G_R]
+    if zj + rj <= max(pos[i, 2] - ri, z_flow):
+        return False
+    dx = min_image(pos[i, 0] - xj, length)
+    if dx <= 0.0 or dx > par[P_REACH] * (2.0 * rj):
+        return False
+    dy = abs(min_image(pos[i, 1] - yj, width))
+    return (min(ri, dy + rj) - max(-ri, dy - rj)) / (2.0 * ri) > 0.0
 
 
 @njit(cache=True)

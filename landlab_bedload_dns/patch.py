@@ -356,7 +356,7 @@ class Patch:
             # a grain in flight then and now shelters none (``shelter_terms``)
             flying = (bed.state[changed] == FREE) & (self._refresh_state[changed] == FREE)
             kern.shelter_neighbourhood(changed[~flying], self._refresh_positions, bed.positions, self._gconst,
-                                       self._par, c.levels, c.z0, c.head, c.next, near)
+                                       self._par, bed.length, bed.width, c.levels, c.z0, c.head, c.next, near)
         self._refresh_positions = bed.positions.copy()
         self._refresh_state = bed.state.copy()
         return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,

@@ -144,8 +144,8 @@ def test_sheltering_refresh_sees_where_a_sheltering_grain_was():
         near = np.ones(b.n_grains, dtype=bool)
         if name == "neighbourhood":
             near[:] = False
-            kern.shelter_neighbourhood(np.array([j]), old, b.positions, gc, patch._par, c.levels, c.z0, c.head,
-                                       c.next, near)
+            kern.shelter_neighbourhood(np.array([j]), old, b.positions, gc, patch._par, b.length, b.width,
+                                       c.levels, c.z0, c.head, c.next, near)
         queued = kern.refresh_forcing(exposed, False, b.positions, b.state, gc, patch._par, b.length, b.width,
                                       c.levels, c.z0, c.head, c.next, dirty, dirty_list, ndirty, near)
         out[name] = (queued, gc, dirty)
