@@ -2,11 +2,12 @@
 
 ``Patch.run(..., profile=True)`` asks the kernels to mark the start of each
 phase of a step (:func:`lap`): the cycles since the last mark are charged to
-the phase then running.  The marks live in the run's counter array, after the
-counters and transitions (``clock`` below), and cost nothing but a test when
-profiling is off; on, each reads the counter (about 12 ns here, against 0.4 µs
-for the cheapest grain-sub-step and several µs for one with events), so a
-profiled run is a few per cent slower and gives the same result to the last bit.
+the phase then running.  The marks go into a small int64 array of the run,
+the clock (``CLOCK_SLOTS`` long), and cost nothing but a test when profiling
+is off; on, each reads the counter (about 12 ns here, against 0.4 µs for the
+cheapest grain-sub-step and several µs for one with events; a step makes
+about 20 marks and a grain-sub-step 2-7), so a profiled run is under 1 %
+slower and gives the same result to the last bit.
 The cycles are turned into seconds with the rate of the counter over the
 kernel calls of the run (:func:`seconds`).
 
