@@ -177,6 +177,7 @@ _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible"
 _ISOLATION_SAFETY = 2.0
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
+HELD = -2              # choose_moving_motion: held still for the rest of the sub-step, state kept
 _N_SERIES = 5          # per-step series columns before the size fractions
 
 # the path of each moving grain through the current sub-step (``traj``, ``traj_i``):
@@ -1119,7 +1120,11 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
     one that holds, else it flies free; with one it rolls on it if it is
     pressed on, else flies.  Entering a state of larger inertia (spin-up of a
     rolling grain) keeps ``(inertia * speed)``, so kinetic energy never rises.
-    Returns the new state.
+    Moving grains among ``ids`` hold still for the rest of the sub-step
+    (:func:`stands`): they carry a rolling grain like stationary ones, and
+    three contacts that pass the REST test with one of them among them stop
+    the grain for the rest of the sub-step, without a change of state (it is
+    no resting grain).  Returns the new state, or ``HELD`` for that stop.
     """
     r = gconst[i, G_R]
     # separation threshold: round-off of projections, on the scale of the speed
@@ -1168,8 +1173,8 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
         pull_back = max(0.0, -dot(f_rest, n)) / m_trans * h
         if dot(v, n) > sep_tol + pull_back:
             continue
-        if nk == MAX_SUPPORTS or (nk >= 2 and q >= n_stat and n_stat_kept < 3):
-            break      # a moving contact can carry a rolling grain, never a resting one
+        if nk == MAX_SUPPORTS:
+            break
         keep[nk] = j
         for a in range(3):
             centres[nk, a] = c[a]
@@ -1181,11 +1186,16 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
     ca = -1
     cb = -1
     new_v = v
-    if nk >= 3 and n_stat_kept == nk:
+    if nk >= 3:
         forces = np.empty(nk)
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, nk, f, forces)
         new_v = (0.0, 0.0, 0.0)
+        if (st == REST or st < 0) and n_stat_kept < nk:
+            # held by grains that stand only for the rest of the sub-step
+            for ax in range(3):
+                vel[i, ax] = 0.0
+            return HELD
         if st == REST or st < 0:
             new_state = REST
             for s in range(MAX_SUPPORTS):
@@ -1342,24 +1352,38 @@ def friction_impulse(slip, w_slip, mu, j_normal):
 
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit_uncounted
-def rolls_on_moving(i, state, contacts):
-    """Whether grain ``i`` rolls on a contact that has started moving (:func:`drop_moving_contacts`)."""
+def stands(j, state, traj, traj_i, stamp):
+    """Whether grain ``j`` stands for the rest of the sub-step: stationary, or a moving grain holding still.
+
+    A moving grain holds still once it stops for the rest of the sub-step
+    (:func:`stand_still`); ``stamp`` < 0 asks for stationary grains only.
+    """
+    return is_stationary(state[j]) or (has_path(j, traj_i, stamp) and traj[j, T_STATIC] > 0.0)
+
+
+@njit_uncounted
+def rolls_on_moving(i, state, contacts, traj, traj_i, stamp):
+    """Whether grain ``i`` rolls on a contact that moves (:func:`drop_moving_contacts`; :func:`stands`)."""
     st = state[i]
     if st != ROLL1 and st != ROLL2:
         return False
     ca = contacts[i, 0]
     cb = contacts[i, 1]
-    return (ca >= 0 and not is_stationary(state[ca])) or (cb >= 0 and not is_stationary(state[cb]))
+    return ((ca >= 0 and not stands(ca, state, traj, traj_i, stamp))
+            or (cb >= 0 and not stands(cb, state, traj, traj_i, stamp)))
 
 
 @njit_uncounted
 def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
-                         events, nev):
-    """Contacts of rolling grain ``i`` that started moving no longer carry it: its motion on the rest.
+                         events, nev, traj, traj_i, stamp):
+    """Contacts of rolling grain ``i`` that move no longer carry it: its motion on the rest.
 
-    Returns whether it had such a contact (its state is then new).
+    A moving grain holding still for the rest of the sub-step (:func:`stands`,
+    ``stamp``) goes on carrying it; at the start of a sub-step (``stamp`` -1)
+    only stationary contacts do.  Returns whether it had such a contact (its
+    state is then new).
     """
-    if not rolls_on_moving(i, state, contacts):
+    if not rolls_on_moving(i, state, contacts, traj, traj_i, stamp):
         return False
     st = state[i]
     ca = contacts[i, 0]
@@ -1369,7 +1393,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
     m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
     k = 0
     for j in (ca, cb):
-        if j >= 0 and is_stationary(state[j]):
+        if j >= 0 and stands(j, state, traj, traj_i, stamp):
             ids[k] = j
             k += 1
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length, width,
@@ -1403,7 +1427,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             traj[i, T_REM] = 0.0
             return OK
         if drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
-                                counts, events, nev):
+                                counts, events, nev, traj, traj_i, stamp):
             continue
         ca = contacts[i, 0]
         cb = contacts[i, 1]
@@ -1516,7 +1540,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
                                 nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i,
                                 stamp, queue, qinfo):
             counts[C_WAITED] += 1
-            break           # the partner moves away: wait for it, the rest of this sub-step
+            break           # the partner moves away, or holds it: wait, the rest of this sub-step
         if is_stationary(state[i]):
             set_moving(i, False, moving, slot, nmov)
             break
@@ -1543,7 +1567,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     to get there, it is taken there when nothing is in the way (``cand`` is
     overwritten).  Returns
     False, changing nothing, when the pair separates (an overlap within the
-    tolerance of the event search).
+    tolerance of the event search), and False when a holding partner and the
+    grain's stationary contacts hold it still (:data:`HELD`, velocity zero).
     """
     moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
     # a partner that holds still for the rest of the sub-step (pressed where it
@@ -1688,11 +1713,12 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             k2 += 1
     k = k2
     if m_holds and e == 0.0 and k < ids.shape[0]:
-        # the holding partner is no support, but the grain's velocity must not enter it
+        # the holding partner stands for the rest of the sub-step: like a stationary
+        # grain it may carry the grain from now on (PHYSICS.md §2: the grains a moving
+        # grain touches are treated as stationary during that contact)
         ids[k] = m
-        v = project_out_of_contacts(v, x, ids, k + 1, pos, length, width)
-    else:
-        v = project_out_of_contacts(v, x, ids, k, pos, length, width)
+        k += 1
+    v = project_out_of_contacts(v, x, ids, k, pos, length, width)
     if m_holds:
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
     elif e > 0.0:
@@ -1701,6 +1727,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         counts[C_STICK_STATIONARY] += 1
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
                                width, h)
+    if new == HELD:
+        return False        # it stands, against the holding partner, for the rest of the sub-step
     log_event(events, nev, counts, t, i, st, new, x, m)
     return True
 
@@ -2105,8 +2133,8 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
                 continue                # an impact: the events handle it, with restitution
             wi = dot(allowed_motion(i, state[i], x, n, pos, contacts, gconst, length, width), n) / mi
             wj = dot(allowed_motion(j, state[j], xj, n, pos, contacts, gconst, length, width), n) / mj
-            if wi + wj <= 1e-300:
-                continue
+            if wi + wj <= 1e-9 * (1.0 / mi + 1.0 / mj):
+                continue        # neither can move along the normal (round-off): no impulse to find
             pi[m_pairs] = i
             pj[m_pairs] = j
             pn[m_pairs, 0], pn[m_pairs, 1], pn[m_pairs, 2] = n
@@ -2540,7 +2568,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     if not idle:
                         # the path each grain is seen on starts from its motion on stationary contacts
                         drop_moving_contacts(g, t_sub, h_s, pos, vel, state, contacts, supports, gconst, par,
-                                             length, width, ids, counts, events, nev)
+                                             length, width, ids, counts, events, nev, traj, traj_i, -1)
                         start_path(g, h_s, is_stationary(state[g]), pos, vel, state, contacts, traj, traj_i, stamp)
                     for a in range(3):
                         start[g, a] = pos[g, a]
@@ -2574,6 +2602,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
                               levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp,
                               counts)
+                # a moving grain that held still carried others for this sub-step only
+                for q in range(nmov[0]):
+                    drop_moving_contacts(moving[q], t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst,
+                                         par, length, width, ids, counts, events, nev, traj, traj_i, -1)
         lap(clock, PH_SETTLING)
         for q in range(n_iso):
             iso[iso_list[q]] = False

@@ -128,7 +128,9 @@ class PhysicsOptions:
         advanced one after another.  ``"paths"`` (default): each meets the
         others where their own paths put them at the same time; a partner
         already past the impact is put back to it, one yet to get there is
-        taken there; a safety net puts a grain still overlapping another back
+        taken there; one that has stopped for the rest of the sub-step is met
+        as a stationary grain and carries those that run into it until the
+        sub-step ends; a safety net puts a grain still overlapping another back
         to its sub-step start.  ``"wait"``: each meets the others where they
         stand (some at the sub-step's end, some at its start), and a grain that
         overlaps one it separates from waits for the rest of the sub-step:

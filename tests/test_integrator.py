@@ -454,3 +454,61 @@ def test_isolated_free_grains_at_once_are_an_exact_skip(substep_rates):
     for name in d0:
         if not name.startswith("neighbour_queries") and name != "isolated_grain_substeps":
             assert d1[name] == d0[name], name
+
+
+def pocket_scene(moving_third):
+    """A 5 mm grain in the pocket of three touching 5 mm grains (two fixed); gravity only.
+
+    The third grain is at rest, or moving (ROLL1 on the first) with ``moving_third``.
+    """
+    from landlab_bedload_dns import integrator as kern
+
+    d = 0.005
+    base = np.array([[0.05, 0.05, 0.0025], [0.05 + d, 0.05, 0.0025], [0.05 + 0.5 * d, 0.05 + 0.5 * np.sqrt(3) * d,
+                                                                        0.0025]])
+    top = base.mean(axis=0) + [0.0, 0.0, d * np.sqrt(2.0 / 3.0)]
+    bed = GrainBed.from_arrays(np.vstack([base, top]), [d] * 4, [True, True, False, False], 0.1, 0.1)
+    patch = Patch(bed, drag=False)
+    b = patch.bed
+    b.state[3] = FREE
+    b.state[2] = REST
+    if moving_third:
+        b.state[2] = ROLL1
+        b.contacts[2] = [0, -1]
+    args = (b.positions, patch._gconst, b.state, b.contacts, b.velocities, b.supports, patch._par, b.length, b.width,
+            patch.dt)
+    choose = lambda ids: kern.choose_moving_motion(  # noqa: E731
+        3, tuple(b.positions[3]), (0.0, 0.0, -0.01), np.array(ids, dtype=np.int64), len(ids),
+        kern.translational_mass(3, patch._gconst), *args)
+    return kern, b, choose
+
+
+def test_a_pocket_with_a_moving_grain_that_stands_holds_the_grain_without_resting_it():
+    """Three contacts that pass the REST test stop the grain; with one of them a moving grain (it stands
+    only for the rest of the sub-step) the grain is held (zero velocity) but is no resting grain."""
+    kern, b, choose = pocket_scene(moving_third=False)
+    assert choose([0, 1, 2]) == REST
+    kern, b, choose = pocket_scene(moving_third=True)
+    assert choose([0, 1, 2]) == kern.HELD
+    assert b.state[3] == FREE and np.all(b.velocities[3] == 0.0)
+    # the two stationary contacts alone make a groove it rolls in
+    assert choose([0, 1]) == ROLL2 and set(b.contacts[3]) == {0, 1}
+
+
+def test_a_moving_grain_holding_still_carries_a_rolling_grain_for_the_rest_of_the_sub_step():
+    """A contact that moves drops out of a rolling grain's contacts, unless it holds still for the rest of
+    the sub-step (a path of this sub-step that ends standing); at a sub-step's start (stamp -1) it drops."""
+    kern, b, _ = pocket_scene(moving_third=True)
+    b.state[3] = ROLL2
+    b.contacts[3] = [0, 2]
+    n = b.n_grains
+    traj = np.zeros((2 * n + 1, kern.N_TRAJ))
+    traj_i = np.full((2 * n + 1, kern.N_TRAJ_I), -1, dtype=np.int64)
+    stamp = 7
+    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # grain 2 moves on
+    traj_i[2, kern.TI_STAMP] = stamp
+    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # ... along its path
+    traj[2, kern.T_STATIC] = 1.0
+    assert not kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)   # it holds still
+    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, -1)
+    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp + 1)   # a later sub-step

@@ -38,6 +38,27 @@ def test_flux_of_a_grain_carried_by_a_uniform_stream():
     assert res.flux_series[-1] == pytest.approx(vol * v / (0.05 * 0.05), rel=1e-12)
 
 
+def test_flux_is_the_volume_the_grains_carry():
+    """The flux series sum V v_x / (L W) over moving grains, averaged over a window, is the volume that
+    crosses the patch: sum V dx / (dt L W) from the grains' displacements step by step (reference bed,
+    tau* = 0.1, A = 1).  They differ by the velocity at a step's end against its mean over the step: on
+    three beds 0.4-1.6 %; 5 % allows for that.  Grains in a moving state that stand still with a velocity
+    (pressed against moving neighbours, waiting out sub-step after sub-step) would count flux they do not
+    carry (19 % of it on this bed before holding partners carried grains)."""
+    bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
+    patch = Patch(bed, shields=0.1, turbulence="synthetic", amplitude=1.0, seed=1)
+    patch.run(duration=0.3)
+    res = patch.run(duration=0.2, record_every=1)
+    x = np.array(res.records["position"])[:, :, 0]
+    dx = np.diff(x, axis=0)
+    dx -= bed.length * np.round(dx / bed.length)
+    volumes = np.pi / 6 * bed.diameters**3
+    carried = (dx * volumes).sum(axis=1) / (patch.dt * bed.length * bed.width)
+    counted = res.flux_series[1:]
+    assert counted.mean() > 0.0
+    assert carried.mean() == pytest.approx(counted.mean(), rel=0.05)
+
+
 @pytest.mark.parametrize("kwargs, name", [
     (dict(dt=0.0), "dt"), (dict(dt=-1e-3), "dt"), (dict(mode="spin"), "mode"),
     (dict(drag_law="stokes"), "drag_law"), (dict(restitution_dry=1.5), "restitution_dry"),
