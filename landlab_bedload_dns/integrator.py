@@ -178,6 +178,7 @@ _ISOLATION_SAFETY = 2.0
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
 HELD = -2              # choose_moving_motion: held still for the rest of the sub-step, state kept
+_MEET_ALLOWED = 0.1    # meet_at_start: least share of the normal the grains' allowed motions keep
 _N_SERIES = 5          # per-step series columns before the size fractions
 
 # the path of each moving grain through the current sub-step (``traj``, ``traj_i``):
@@ -606,7 +607,49 @@ def near_grains(g, tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, 
 
 
 @njit_uncounted
-def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
+def meet_at_start(k, p, pos, vel, state, contacts, gconst, par, length, width):
+    """Grain ``k``, put back to its sub-step start, meets grain ``p`` (where it stands) if they approach.
+
+    The safety net found them overlapping: they met within the sub-step, and
+    from the same start with the same velocities they would meet so again
+    in every sub-step.  The impact is resolved where they are now (the
+    normal impulse of PHYSICS.md §4 with the restitution of its Stokes
+    number, on the motions each state allows; a stationary ``p`` does not
+    move).
+    """
+    if contacts[k, 0] == p or contacts[k, 1] == p or contacts[p, 0] == k or contacts[p, 1] == k:
+        return          # one carries the other: their constraint, not an impact
+    x = (pos[k, 0], pos[k, 1], pos[k, 2])
+    cp = image_near(p, x, pos, length, width)
+    n = unit(sub(x, cp))
+    vk = (vel[k, 0], vel[k, 1], vel[k, 2])
+    vp = (vel[p, 0], vel[p, 1], vel[p, 2])
+    vn = -dot(sub(vk, vp), n)
+    if not vn > 0.0:
+        return
+    st = state[k]
+    if is_stationary(state[p]):
+        mk = effective_mass(k, st, x, contacts[k, 0], contacts[k, 1], pos, gconst, par, length, width)
+        pn_k = allowed_motion(k, st, x, n, pos, contacts, gconst, length, width)
+        if dot(pn_k, n) < _MEET_ALLOWED:
+            return
+        e = restitution(stokes_number(vn, 2.0 * gconst[k, G_R], par), par)
+        dv = scale((1.0 + e) * vn / dot(pn_k, n), pn_k)
+        for a in range(3):
+            vel[k, a] += dv[a]
+        return
+    mk, mp, pn_k, pn_p, w, e = pair_response(k, st, x, contacts[k, 0], contacts[k, 1], p, state[p], cp, n, vn, pos,
+                                             contacts, gconst, par, length, width)
+    if w < _MEET_ALLOWED * (1.0 / mk + 1.0 / mp):
+        return          # nearly square to the motions both may take: an impulse without bound
+    j_imp = (1.0 + e) * vn / w
+    for a in range(3):
+        vel[k, a] += j_imp / mk * pn_k[a]
+        vel[p, a] -= j_imp / mp * pn_p[a]
+
+
+@njit_uncounted
+def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, par, length, width,
                   levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts):
     """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
 
@@ -617,7 +660,8 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     The grain (or, if it is already back, the other, if that one moved) is put
     back where and as it was at the start of the sub-step (``start``,
     ``start_i``), until none overlaps: all back is the start, free of
-    overlaps.  A round tests the grains put back in the round before (only
+    overlaps.  There it meets the grain it overlapped (:func:`meet_at_start`),
+    or the same start would give the same overlap in the next sub-step.  A round tests the grains put back in the round before (only
     they have moved since), the first one every grain that met another;
     ``check`` (two halves of at least ``n`` entries) holds those lists.
     Returns the number of grains put back.
@@ -663,6 +707,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
                 for a in range(supports.shape[1]):
                     supports[k, a] = -1
                 set_moving(k, True, moving, slot, nmov)
+                meet_at_start(k, j if k == g else g, pos, vel, state, contacts, gconst, par, length, width)
                 traj_i[k, TI_STATE] = -1        # back at its start (so never put back twice)
                 traj_i[k, TI_TOUCHED] = stamp
                 counts[C_UNDONE] += 1
@@ -1339,6 +1384,26 @@ def stokes_number(vn, diameter, par):
 
 
 @njit_uncounted
+def pair_response(i, st, x, ca, cb, m, st_m, xm, n, vn, pos, contacts, gconst, par, length, width):
+    """How moving grains ``i`` (at ``x``) and ``m`` (at ``xm``) answer an impulse along the normal ``n``.
+
+    Each answers with the inertia and along the motions its state allows (a
+    rolling grain's supports take the rest).  Returns their masses, the
+    allowed parts of ``n``, the inverse inertia of the pair along ``n`` and
+    the restitution of the approach speed ``vn`` (the pair's Stokes number
+    taken with the harmonic mean diameter, symmetric in ``i`` and ``m``).
+    """
+    mi = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+    mm = effective_mass(m, st_m, xm, contacts[m, 0], contacts[m, 1], pos, gconst, par, length, width)
+    pn_i = allowed_motion(i, st, x, n, pos, contacts, gconst, length, width)
+    pn_m = allowed_motion(m, st_m, xm, n, pos, contacts, gconst, length, width)
+    w = dot(pn_i, n) / mi + dot(pn_m, n) / mm
+    d_pair = 4.0 * gconst[i, G_R] * gconst[m, G_R] / (gconst[i, G_R] + gconst[m, G_R])
+    e = restitution(stokes_number(max(vn, 0.0), d_pair, par), par)
+    return mi, mm, pn_i, pn_m, w, e
+
+
+@njit_uncounted
 def friction_impulse(slip, w_slip, mu, j_normal):
     """Tangential impulse of an impact: what stops a contact slipping at speed ``slip``, at most ``mu j_normal``.
 
@@ -1580,16 +1645,9 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         cm = (x[0] + min_image(xm[0] - x[0], length), x[1] + min_image(xm[1] - x[1], width), xm[2])
         n = unit(sub(x, cm))
         vn = -dot(sub(v, vm), n)
-        # each grain answers the impulse with the inertia and along the motions its
-        # state allows (a rolling grain's supports take the rest): no energy is made
-        mi = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
-        mm = effective_mass(m, state[m], xm, contacts[m, 0], contacts[m, 1], pos, gconst, par, length, width)
-        pn_i = allowed_motion(i, st, x, n, pos, contacts, gconst, length, width)
-        pn_m = allowed_motion(m, state[m], xm, n, pos, contacts, gconst, length, width)
-        w = dot(pn_i, n) / mi + dot(pn_m, n) / mm
-        # the pair's Stokes number takes the harmonic mean diameter: symmetric in i and m
-        d_pair = 4.0 * gconst[i, G_R] * gconst[m, G_R] / (gconst[i, G_R] + gconst[m, G_R])
-        e = restitution(stokes_number(max(vn, 0.0), d_pair, par), par)
+        # each grain answers on the motions its state allows: no energy is made
+        mi, mm, pn_i, pn_m, w, e = pair_response(i, st, x, ca, cb, m, state[m], xm, n, vn, pos, contacts, gconst,
+                                                 par, length, width)
         # two moving grains pressed together by their forces: the impulse also leaves
         # them separating at the rate at which those forces would close the gap
         # within the rest of the sub-step
@@ -2599,9 +2657,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
             if paths:
-                undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, length, width,
-                              levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp,
-                              counts)
+                undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, par, length,
+                              width, levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i,
+                              stamp, counts)
                 # a moving grain that held still carried others for this sub-step only
                 for q in range(nmov[0]):
                     drop_moving_contacts(moving[q], t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst,

@@ -38,15 +38,17 @@ def test_flux_of_a_grain_carried_by_a_uniform_stream():
     assert res.flux_series[-1] == pytest.approx(vol * v / (0.05 * 0.05), rel=1e-12)
 
 
-def test_flux_is_the_volume_the_grains_carry():
+@pytest.mark.parametrize("shields", [0.1, pytest.param(0.3, marks=pytest.mark.slow)])
+def test_flux_is_the_volume_the_grains_carry(shields):
     """The flux series sum V v_x / (L W) over moving grains, averaged over a window, is the volume that
     crosses the patch: sum V dx / (dt L W) from the grains' displacements step by step (reference bed,
-    tau* = 0.1, A = 1).  They differ by the velocity at a step's end against its mean over the step: on
-    three beds 0.4-1.6 %; 5 % allows for that.  Grains in a moving state that stand still with a velocity
-    (pressed against moving neighbours, waiting out sub-step after sub-step) would count flux they do not
-    carry (19 % of it on this bed before holding partners carried grains)."""
+    A = 1).  They differ by the velocity at a step's end against its mean over the step: on three beds
+    at tau* = 0.1 0.3-1.6 %, at 0.3 0.1 %; 5 % allows for that.  Grains in a moving state that stand still
+    with a velocity would count flux they do not carry: pressed against moving neighbours, waiting out
+    sub-step after sub-step (16 % at tau* = 0.1 on this bed before holding partners carried grains), or
+    flying in a group that the safety net put back to the same start in every sub-step (22 % at 0.3)."""
     bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
-    patch = Patch(bed, shields=0.1, turbulence="synthetic", amplitude=1.0, seed=1)
+    patch = Patch(bed, shields=shields, turbulence="synthetic", amplitude=1.0, seed=1)
     patch.run(duration=0.3)
     res = patch.run(duration=0.2, record_every=1)
     x = np.array(res.records["position"])[:, :, 0]
