@@ -2662,8 +2662,11 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                               stamp, counts)
                 # a moving grain that held still carried others for this sub-step only
                 for q in range(nmov[0]):
-                    drop_moving_contacts(moving[q], t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst,
-                                         par, length, width, ids, counts, events, nev, traj, traj_i, -1)
+                    g = moving[q]
+                    if (state[g] == ROLL1 or state[g] == ROLL2) and rolls_on_moving(g, state, contacts, traj, traj_i,
+                                                                                    -1):
+                        drop_moving_contacts(g, t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst, par,
+                                             length, width, ids, counts, events, nev, traj, traj_i, -1)
         lap(clock, PH_SETTLING)
         for q in range(n_iso):
             iso[iso_list[q]] = False
