@@ -629,7 +629,6 @@ def meet_at_start(k, p, pos, vel, state, contacts, gconst, par, length, width):
         return
     st = state[k]
     if is_stationary(state[p]):
-        mk = effective_mass(k, st, x, contacts[k, 0], contacts[k, 1], pos, gconst, par, length, width)
         pn_k = allowed_motion(k, st, x, n, pos, contacts, gconst, length, width)
         if dot(pn_k, n) < _MEET_ALLOWED:
             return
@@ -661,8 +660,9 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     back where and as it was at the start of the sub-step (``start``,
     ``start_i``), until none overlaps: all back is the start, free of
     overlaps.  There it meets the grain it overlapped (:func:`meet_at_start`),
-    or the same start would give the same overlap in the next sub-step.  A round tests the grains put back in the round before (only
-    they have moved since), the first one every grain that met another;
+    or the same start would give the same overlap in the next sub-step.  A
+    round tests the grains put back in the round before (only they have
+    moved since), the first one every grain that met another;
     ``check`` (two halves of at least ``n`` entries) holds those lists.
     Returns the number of grains put back.
     """
@@ -2663,8 +2663,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 # a moving grain that held still carried others for this sub-step only
                 for q in range(nmov[0]):
                     g = moving[q]
-                    if (state[g] == ROLL1 or state[g] == ROLL2) and rolls_on_moving(g, state, contacts, traj, traj_i,
-                                                                                    -1):
+                    if rolls_on_moving(g, state, contacts, traj, traj_i, -1):
                         drop_moving_contacts(g, t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst, par,
                                              length, width, ids, counts, events, nev, traj, traj_i, -1)
         lap(clock, PH_SETTLING)
