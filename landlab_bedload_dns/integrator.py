@@ -59,6 +59,7 @@ from .costs import (PH_EVENT_LOCATION, PH_EVENT_RESOLUTION, PH_EVENT_SEARCH, PH_
                     PH_SETTLING, PH_SHELTERING, PH_STANDING, PH_SUBSTEP_COUNT, PH_TURBULENCE, PH_TWO_RATES, lap)
 from .flow import (FLOW_LOG_LAW, FLOW_UNIFORM, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at,
                    shelter_terms)
+from .feedback import FB_BINS, bin_of, relax, stress_profile, velocity_ratio
 from .forces import fluid_force, uniform_flow_force
 from .neighbours import F_CELLS, F_LISTED, build_lists, last_list, neighbours, new_lists, note_move
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
@@ -73,7 +74,11 @@ from .options import (
     P_E_CONST,
     P_E_DRY,
     P_ETA_S,
+    P_FB_DZ,
+    P_FB_FLOOR,
+    P_FB_TIME,
     P_FC_EPOCH,
+    P_FEEDBACK,
     P_FL_DT,
     P_FL_ORIGIN,
     P_FL_T0,
@@ -179,7 +184,7 @@ _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it 
 _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between moving grains
 HELD = -2              # choose_moving_motion: held still for the rest of the sub-step, state kept
 _MEET_ALLOWED = 0.1    # meet_at_start: least share of the normal the grains' allowed motions keep
-_N_SERIES = 5          # per-step series columns before the size fractions
+_N_SERIES = 6          # per-step series columns before the size fractions
 
 # the path of each moving grain through the current sub-step (``traj``, ``traj_i``):
 # the state its present smooth stretch starts from, the time then left in the
@@ -1862,28 +1867,35 @@ def turbulence_at(t, fluct, par):
 
 
 @njit_uncounted
-def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty):
+def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, phi, deficit):
     """Set ``1 + A f(t - x / Uc)`` on every exposed grain; queue resting grains it may move.
 
-    A REST grain is re-tested only when its factor leaves the range it was
-    already shown to withstand (see :func:`widen_tested_range`).
+    With ``fluid_feedback`` the factor is also scaled by ``U / U0`` at the
+    grain's centre (:func:`.feedback.velocity_ratio` of ``phi`` and
+    ``deficit``).  A REST grain is re-tested only when its factor leaves the
+    range it was already shown to withstand (see :func:`widen_tested_range`).
     """
     amp = par[P_AMP]
     inv_uc = par[P_INV_UC]
     dt = par[P_FL_DT]
     accelerating = par[P_FLUID_ACC] > 0.0
+    fed_back = par[P_FEEDBACK] > 0.0
     # without advection every grain reads the record at t: once per step
-    f_t = turbulence_at(t, fluct, par)
-    df_t = (turbulence_at(t + dt, fluct, par) - f_t) / dt
+    f_t = df_t = 0.0
+    if amp != 0.0:
+        f_t = turbulence_at(t, fluct, par)
+        df_t = (turbulence_at(t + dt, fluct, par) - f_t) / dt
     for i in range(pos.shape[0]):
         if state[i] == FIXED or gconst[i, G_EXPOSED] == 0.0:
             continue
         f, df = f_t, df_t
-        if inv_uc != 0.0:
+        if inv_uc != 0.0 and amp != 0.0:
             tau = t - pos[i, 0] * inv_uc
             f = turbulence_at(tau, fluct, par)
             df = (turbulence_at(tau + dt, fluct, par) - f) / dt
         gconst[i, G_FACTOR] = 1.0 + amp * f
+        if fed_back:
+            gconst[i, G_FACTOR] *= velocity_ratio(pos[i, 2] - par[P_ZD], phi, deficit, par[P_FB_DZ], par[P_Z0])
         if accelerating:
             gconst[i, G_DFACTOR] = amp * df
         if state[i] != REST:
@@ -2451,7 +2463,7 @@ def end_run(owned, par, nbf, counts, clock):
 @njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
-              series, fraction, d_min, r_max, clock):
+              series, fraction, drag, d_min, r_max, clock):
     """Advance the patch ``n_steps`` steps of ``dt``, from step ``step0`` of its life.
 
     Step ``k`` of the patch starts at ``t = k dt`` exactly (a product, not a
@@ -2460,8 +2472,14 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     After step k, ``series[k]`` holds the flux ``q = sum V_i v_x,i / (L W)``
     (m**2/s), the number of moving grains and the sum of their ``v_x`` (m/s),
     the same two for the grains moving downstream faster than ``0.1 u*``
-    (what a camera sees moving) and, from column 5 on, ``q`` of each size
-    fraction (``fraction[i]`` the fraction of grain ``i``).
+    (what a camera sees moving), the streamwise drag of the moving grains
+    per bed area (Pa: the momentum the flow gives them) and, from column 6
+    on, ``q`` of each size fraction (``fraction[i]`` the fraction of grain
+    ``i``).
+
+    ``drag`` holds the drag per bed area of the moving grains in the bins of
+    :mod:`.feedback`, relaxed over ``par[P_FB_TIME]``; with ``fluid_feedback``
+    the flow of the next step loses it.
 
     ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
     (read only when the amplitude ``par[P_AMP]`` is not zero).
@@ -2480,6 +2498,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         borrowed(dirty), borrowed(dirty_list), borrowed(ndirty)
     counts, fdiag, events, nev, series, fraction = borrowed(counts), borrowed(fdiag), borrowed(events), \
         borrowed(nev), borrowed(series), borrowed(fraction)
+    drag = borrowed(drag)
     clock = borrowed(clock)
     # a new epoch of the force cache (par and gconst may have changed since the last call)
     par[P_FC_EPOCH] = abs(par[P_FC_EPOCH]) + 1.0
@@ -2506,6 +2525,13 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_2i[0][-1] = -1
     own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_),
              np.zeros(n, dtype=np.bool_))
+    # the fluid's loss to the moving grains (:mod:`.feedback`): this step's drag by bin, the stress profile
+    own_fb = (np.zeros(FB_BINS), np.ones(FB_BINS), np.zeros(FB_BINS + 1))
+    step_drag, phi, deficit = borrowed(own_fb[0]), borrowed(own_fb[1]), borrowed(own_fb[2])
+    fed_back = par[P_FEEDBACK] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
+    tau_bed = par[P_RHO] * par[P_USTAR] ** 2
+    fb_weight = min(1.0, dt / par[P_FB_TIME]) if par[P_FB_TIME] > 0.0 else 1.0
+    weight_x = (par[P_RHO_S] - par[P_RHO]) * par[P_GX]
     buf, cand, work = borrowed(own_i[0]), borrowed(own_i[1]), borrowed(own_i[2])
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
@@ -2529,8 +2555,13 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     t = step0 * dt
     for step in range(n_steps):
         lap(clock, PH_TURBULENCE)
-        if par[P_AMP] != 0.0:
-            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty)
+        if fed_back:
+            # the moving layer's drag against the stress the flow brings now: tau (1 + A f)^2 (the record at
+            # t; with frozen advection the patch-mean flow is taken as the record's value at t)
+            gust = 1.0 + par[P_AMP] * turbulence_at(t, fluct, par) if par[P_AMP] != 0.0 else 1.0
+            stress_profile(drag, max(tau_bed * gust * gust, 1e-12 * tau_bed), par[P_FB_DZ], par[P_Z0], phi, deficit)
+        if par[P_AMP] != 0.0 or fed_back:
+            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, phi, deficit)
         lap(clock, PH_SHELTERING)
         if sheltered:
             z_cap = math.nan            # worked out for the first grain that needs it
@@ -2563,7 +2594,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
+            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
         h = dt / n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
@@ -2653,7 +2684,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo, clock)
                 if code != OK:
-                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
+                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
             if paths:
@@ -2680,10 +2711,20 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         v_fast = 0.0
         for c in range(_N_SERIES, series.shape[1]):
             series[step, c] = 0.0
+        drag_sum = 0.0
         for q in range(nmov[0]):
             i = moving[q]
             qi = gconst[i, G_VOL] * vel[i, 0] / area
             q_sum += qi
+            if gconst[i, G_EXPOSED] > 0.0:
+                # the drag the flow gives it (the force less its weight), per bed area
+                f_x = force_on(i, (pos[i, 0], pos[i, 1], pos[i, 2]), (vel[i, 0], vel[i, 1], vel[i, 2]), gconst,
+                               par)[0]
+                d_i = (f_x - weight_x * gconst[i, G_VOL]) / area
+                drag_sum += d_i
+                s_i = pos[i, 2] - par[P_ZD]
+                if fed_back and s_i > par[P_FB_FLOOR]:
+                    step_drag[bin_of(s_i, par[P_FB_DZ])] += d_i
             v_sum += vel[i, 0]
             if vel[i, 0] > v_visible:
                 n_fast += 1
@@ -2694,5 +2735,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 2] = v_sum
         series[step, 3] = n_fast
         series[step, 4] = v_fast
-    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb), par, nbf, counts, clock)
+        series[step, 5] = drag_sum
+        if fed_back:
+            relax(drag, step_drag, fb_weight)
+    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
     return OK, n_steps, -1

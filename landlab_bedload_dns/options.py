@@ -50,7 +50,15 @@ P_TWO_RATE = 39
 P_NEIGHBOUR_LISTS = 40
 # benchmark switch set by Patch.set_skips: isolated free grains take a step's sub-steps in one go (1) or not (0)
 P_ISOLATED = 41
-N_PARAMS = 42
+# the fluid's loss to the moving grains (fluid_feedback): on, relaxation time (s; the Patch sets it
+# from D50 / u*), height of the drag bins above the datum (m; the Patch sets it from D50)
+P_FEEDBACK = 42
+P_FB_TIME = 43
+P_FB_DZ = 44
+# (the Patch sets it from datum_offset D50) the mean crest's height above the datum: the drag below it is the
+# bed's own roughness, which the log law already stands for
+P_FB_FLOOR = 45
+N_PARAMS = 46
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +112,21 @@ class PhysicsOptions:
     uniform_flow : float
         Streamwise velocity (m/s) of a uniform flow acting on every moving
         grain (issue 3's scene; 0: still water).
+    fluid_feedback : bool
+        The flow loses to the moving grains the momentum their drag takes
+        (log-law flow only) [option, off: PHYSICS.md §3 has no such loss].
+        The fluid shear stress at height ``z`` is the stress the flow brings,
+        ``tau (1 + A f)**2``, less the drag per bed area of the moving grains
+        above ``z`` whose centres stand above the mean crest (below it the
+        drag is the bed's roughness, which the log law already stands for;
+        in bins of D50 / 10 above the datum, relaxed over
+        ``feedback_relaxation`` D50 / u*), and the
+        velocity integrates the mixing-length gradient of that local stress,
+        ``dU/dz = sqrt(tau_f(z) / rho) / (kappa (z - z_d))``; each grain's
+        flow is scaled by ``U / U0`` at its centre (with the turbulent factor).
+        Without moving grains the flow is the log law to the last bit.
+    feedback_relaxation : float
+        Relaxation time of the fluid's loss, in ``D50 / u*`` [choice: 1].
     restitution : {"stokes", "constant"}
         ``e = e_dry (1 - St_c / St)`` above ``St_c``, or ``restitution_constant``.
     restitution_dry, restitution_constant : float
@@ -177,6 +200,8 @@ class PhysicsOptions:
     advection_velocity: float = math.inf
     flow_update_steps: int = 10
     uniform_flow: float = 0.0
+    fluid_feedback: bool = False
+    feedback_relaxation: float = 1.0
     restitution: str = "stokes"
     restitution_dry: float = 0.8
     restitution_constant: float = 0.5
@@ -199,7 +224,7 @@ class PhysicsOptions:
             raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
         one_of("mode", self.mode, MODES)
         non_negative("added_mass_coefficient", self.added_mass_coefficient)
-        for name in ("drag", "lift", "shelter", "fluid_acceleration"):
+        for name in ("drag", "lift", "shelter", "fluid_acceleration", "fluid_feedback"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         one_of("drag_law", self.drag_law, DRAG_LAWS)
@@ -219,6 +244,7 @@ class PhysicsOptions:
         if int(self.flow_update_steps) != self.flow_update_steps or self.flow_update_steps < 1:
             raise ValueError(f"flow_update_steps must be a positive whole number, got {self.flow_update_steps!r}")
         finite("uniform_flow", self.uniform_flow)
+        positive("feedback_relaxation", self.feedback_relaxation)
         one_of("restitution", self.restitution, RESTITUTION_MODELS)
         for name in ("restitution_dry", "restitution_constant"):
             e = non_negative(name, getattr(self, name))
@@ -280,4 +306,5 @@ class PhysicsOptions:
         a[P_TWO_RATE] = SUBSTEP_RATES[self.substep_rates]
         a[P_NEIGHBOUR_LISTS] = 1.0
         a[P_ISOLATED] = 1.0
+        a[P_FEEDBACK] = 1.0 if self.fluid_feedback else 0.0
         return a

@@ -39,9 +39,13 @@ from .flow import (
     exposed_grains,
     surface_grains,
 )
+from .feedback import FB_BINS, FB_PER_D50
 from .forces import exposure_factor
 from .options import (
     P_AMP,
+    P_FB_DZ,
+    P_FB_FLOOR,
+    P_FB_TIME,
     P_FL_DT,
     P_FL_ORIGIN,
     P_FL_T0,
@@ -67,7 +71,7 @@ DATUM_TOLERANCE = 0.01
 _EVENT_LOG = 20000
 _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 # columns of the per-step series written by the kernel
-_S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST = range(5)
+_S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST, _S_DRAG = range(6)
 _N_SERIES = kern._N_SERIES
 
 
@@ -139,6 +143,10 @@ class Patch:
         self._par[P_USTAR] = u_star
         self._par[P_Z0] = o.ks_over_d50 * bed.d50 / 30.0
         self._par[P_AMP] = self.amplitude if self.turbulence is not None else 0.0
+        self._par[P_FB_DZ] = bed.d50 / FB_PER_D50
+        self._par[P_FB_FLOOR] = o.datum_offset * bed.d50
+        self._set_feedback_time()
+        self._drag = np.zeros(FB_BINS)      # the moving grains' drag by height (:mod:`.feedback`)
         self._setup_arrays()
         self._setup_turbulence()
 
@@ -184,10 +192,16 @@ class Patch:
         self.shields = shields
         self.shear_velocity = u_star
         self._par[P_USTAR] = u_star
+        self._set_feedback_time()
         self._flow_changes += 1
         self._update_flow(first=True)
         if isinstance(self.turbulence, SyntheticTurbulence):
             self._setup_turbulence()
+
+    def _set_feedback_time(self):
+        """Relaxation time (s) of the fluid's loss to the moving grains: ``feedback_relaxation D50 / u*``."""
+        u_star = self._par[P_USTAR]
+        self._par[P_FB_TIME] = self.options.feedback_relaxation * self.bed.d50 / u_star if u_star > 0.0 else 0.0
 
     def set_skips(self, buried=True, unchanged_resting=True, neighbour_lists=True, isolated_free=True):
         """Switch the exact work-saving skips on or off (for the skip-savings benchmark).
@@ -476,7 +490,7 @@ class Patch:
                 self.bed.supports, self._gconst, self._par, self._fluct, self.bed.length, self.bed.width,
                 self._cells.levels, self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class,
                 self._moving, self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag,
-                events, nev, series[done:done + k], self._fraction, self._d_min, self._r_max, clock)
+                events, nev, series[done:done + k], self._fraction, self._drag, self._d_min, self._r_max, clock)
             kernel_cycles += costs.now() - c0
             kernel_s += time.perf_counter() - t0
             self._steps += steps
@@ -590,6 +604,11 @@ class PatchResult:
         ``q(t)`` of each D/D50 size class (edges ``class_edges``).
     moving_series : (steps,) array
         Number of moving grains after each step.
+    moving_drag_series : (steps,) array
+        Streamwise drag the flow exerts on the moving grains per bed area
+        (Pa) after each step: the momentum the moving layer takes.
+    bed_shear_stress : float
+        ``tau = rho u*^2`` (Pa; 0 without a log-law flow).
     shields_number, shear_velocity : float
         The flow (``tau*`` and ``u*`` in m/s; 0 in still water).
     pocket_angles, pocket_angle_diameters : arrays
@@ -627,6 +646,8 @@ class PatchResult:
         self._vx_sum = float(series[:, _S_VX].sum())
         self._n_fast = float(series[:, _S_NFAST].sum())
         self._vx_fast = float(series[:, _S_VFAST].sum())
+        self.moving_drag_series = series[:, _S_DRAG].copy()
+        self.bed_shear_stress = patch.options.rho * patch.shear_velocity**2
         self.fraction_flux_series = series[:, _N_SERIES:].copy()
         self.class_edges = DEFAULT_CLASS_EDGES.copy()
         self.n_surface = float(n_surface)
@@ -673,6 +694,18 @@ class PatchResult:
         """Mean ``v_x`` (m/s) of the grains moving downstream faster than ``0.1 u*``: the grains an
         observer tracks as moving (Fernandez Luque & van Beek's U_p); NaN if none."""
         return self._vx_fast / self._n_fast if self._n_fast > 0 else float("nan")
+
+    @property
+    def moving_drag_fraction(self):
+        """Window mean of the streamwise drag on the moving grains per bed area, over ``tau = rho u*^2``.
+
+        The share of the bed shear stress the flow spends on the moving
+        grains; in steady transport the fluid can spend no more than
+        ``tau - tau_c`` on them (NaN without a log-law flow).
+        """
+        if not self.bed_shear_stress > 0.0:
+            return float("nan")
+        return float(self.moving_drag_series.mean() / self.bed_shear_stress)
 
     @property
     def moving_fraction(self):
@@ -763,6 +796,8 @@ class PatchResult:
                               "flag_values": np.arange(5, dtype=np.int8), "flag_meanings": " ".join(_STATE_ORDER)})
         data["diameter"] = ("grain", self.bed.diameters, {"units": "m", "long_name": "grain diameter"})
         data["moving_grains"] = ("time", self.moving_series, {"units": "1", "long_name": "number of moving grains"})
+        data["moving_drag"] = ("time", self.moving_drag_series,
+                               {"units": "Pa", "long_name": "streamwise drag on the moving grains per bed area"})
         if self.fluctuation is not None:
             data["fluctuation"] = ("time", self.fluctuation,
                                    {"units": "1", "long_name": "normalised near-bed velocity fluctuation f at "
@@ -792,6 +827,8 @@ class PatchResult:
             "visible_grain_velocity": (self.visible_grain_velocity, "m/s",
                                        "mean streamwise velocity of grains faster than 0.1 u*"),
             "moving_fraction": (self.moving_fraction, "1", "moving grains per surface grain"),
+            "moving_drag_fraction": (self.moving_drag_fraction, "1",
+                                     "streamwise drag on the moving grains per bed area over the bed shear stress"),
             "entrainment_rate": (self.entrainment_rate, "1/(m**2 s)", "grains leaving rest per bed area and time"),
         }
         for k, (v, units, long_name) in scalars.items():

@@ -1,0 +1,103 @@
+"""The momentum the flow loses to the moving grains (:mod:`landlab_bedload_dns.feedback`)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.feedback import FB_BINS, stress_profile, velocity_ratio
+
+TAU = 1.3          # Pa
+DZ = 5e-4          # m: bins of D50 / 10 for D50 = 5 mm
+Z0 = 2.0 * 0.005 / 30.0
+
+
+def _profile(drag):
+    phi, deficit = np.empty(FB_BINS), np.empty(FB_BINS + 1)
+    stress_profile(drag, TAU, DZ, Z0, phi, deficit)
+    return phi, deficit
+
+
+def test_velocity_ratio_integrates_the_mixing_length_gradient_of_the_local_stress():
+    """U/U0 = int sqrt(tau_f/tau) ds/s / ln(s/z0), tau_f piecewise constant: tau less the drag above each bin's middle."""
+    rng = np.random.default_rng(3)
+    drag = np.zeros(FB_BINS)
+    drag[4:30] = rng.uniform(0.0, 0.04, 26)        # a moving layer from 0.2 to 1.5 D50 above the datum
+    drag[45] = 0.1                                 # and a grain higher up
+    taken_above_middle = drag[::-1].cumsum()[::-1] - 0.5 * drag
+
+    def stress_share(s):
+        b = min(int(s / DZ), FB_BINS - 1)
+        return math.sqrt(max(1.0 - taken_above_middle[b] / TAU, 0.0))
+
+    phi, deficit = _profile(drag)
+    edges = [DZ * b for b in range(1, 60)]
+    for s in (1.5 * Z0, 0.9e-3, 3.3e-3, 7.77e-3, 0.0226, 0.05, 0.2):
+        points = [e for e in edges if Z0 < e < s]
+        expected = quad(lambda x: stress_share(x) / x, Z0, s, points=points or None, limit=200,
+                        epsabs=1e-13, epsrel=1e-12)[0] / math.log(s / Z0)
+        assert velocity_ratio(s, phi, deficit, DZ, Z0) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_without_drag_the_flow_is_the_log_law_to_the_last_bit():
+    phi, deficit = _profile(np.zeros(FB_BINS))
+    for s in (-0.01, 0.0, 0.5 * Z0, Z0, 3e-3, DZ * FB_BINS, 1.0):
+        assert velocity_ratio(s, phi, deficit, DZ, Z0) == 1.0
+
+
+def test_below_a_layer_that_takes_all_the_stress_the_fluid_stands_still():
+    drag = np.zeros(FB_BINS)
+    drag[20] = 2.0 * TAU
+    phi, deficit = _profile(drag)
+    assert velocity_ratio(5e-3, phi, deficit, DZ, Z0) == 0.0          # bin 10: below the layer
+    assert 0.0 < velocity_ratio(0.1, phi, deficit, DZ, Z0) < 1.0      # above it the gradient is the log law's again
+
+
+def _one_grain_over_a_fixed_layer():
+    d = 0.005
+    n = 8
+    xy = (np.arange(n) + 0.5) * d
+    x, y = np.meshgrid(xy, xy)
+    pos = np.c_[x.ravel(), y.ravel(), np.full(n * n, 0.5 * d)]
+    pos = np.vstack([pos, [0.02, 0.02, 0.03]])               # one free grain 5.5 D above the layer's top
+    fixed = np.r_[np.ones(n * n, bool), False]
+    return GrainBed.from_arrays(pos, np.full(n * n + 1, d), fixed, n * d, n * d)
+
+
+def test_moving_drag_is_the_momentum_the_grain_gains():
+    """A free grain in a steady log-law flow: drag per bed area times the area = (m + m_a) dv_x/dt."""
+    bed = _one_grain_over_a_fixed_layer()
+    dt = 1e-4
+    patch = Patch(bed, shields=0.1, dt=dt)
+    res = patch.run(duration=30 * dt, record_every=1)
+    v = np.array(res.records["velocity"])[:, -1, 0]
+    assert np.all(np.array(res.records["state"])[:, -1] == patch.bed.state[-1])        # free all along
+    vol = math.pi / 6 * 0.005**3
+    m_eff = (2650.0 + 0.5 * 1000.0) * vol
+    gained = m_eff * (v[2:] - v[:-2]) / (2 * dt)             # central difference at steps 1 .. n-2
+    drag = res.moving_drag_series[1:-1] * bed.length * bed.width
+    assert np.all(drag > 0)
+    np.testing.assert_allclose(drag, gained, rtol=1e-5)      # O(dt**2): 1e-6 seen
+    assert res.moving_drag_fraction == pytest.approx(res.moving_drag_series.mean() / res.bed_shear_stress)
+    assert "moving_drag" in res.to_dataset()
+
+
+def test_feedback_changes_nothing_while_nothing_moves():
+    bed = GrainBed.deposit(length=0.05, width=0.05, d50=0.005, sigma_phi=0.5, layers=1, seed=2)
+    runs = []
+    for on in (False, True):
+        patch = Patch(bed, shields=0.005, fluid_feedback=on)
+        res = patch.run(duration=0.02)
+        runs.append((patch.bed.positions.copy(), patch._gconst.copy(), res.moving_series.max()))
+    assert runs[0][2] == runs[1][2] == 0
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_bad_feedback_relaxation_is_refused():
+    with pytest.raises(ValueError, match="feedback_relaxation"):
+        Patch(_one_grain_over_a_fixed_layer(), shields=0.1, feedback_relaxation=0.0)
+    with pytest.raises(ValueError, match="fluid_feedback"):
+        Patch(_one_grain_over_a_fixed_layer(), shields=0.1, fluid_feedback="yes")
