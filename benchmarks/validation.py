@@ -30,7 +30,8 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
-          "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction"]
+          "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
+          "critical_stokes"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -40,7 +41,8 @@ def run_one(args, shields, amplitude, turbulence):
     opts = dict(datum_offset=args.datum_offset, ks_over_d50=args.ks, shelter=not args.no_shelter,
                 shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts,
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
-                substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback)
+                substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
+                critical_stokes=args.critical_stokes)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -66,7 +68,7 @@ def run_one(args, shields, amplitude, turbulence):
             "moving_contacts": args.moving_contacts, "waited_substeps": res.diagnostics["waited_substeps"],
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
-            "moving_drag_fraction": res.moving_drag_fraction}
+            "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes}
 
 
 def main(argv=None):
@@ -100,6 +102,8 @@ def main(argv=None):
                    help="PhysicsOptions.substep_fraction: the most a moving grain travels in a sub-step, in D_min")
     p.add_argument("--fluid-feedback", action="store_true",
                    help="PhysicsOptions.fluid_feedback: the flow loses the momentum the moving grains take")
+    p.add_argument("--critical-stokes", type=float, default=PhysicsOptions.critical_stokes,
+                   help="PhysicsOptions.critical_stokes: no rebound at or below it (105, the paper's)")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")
