@@ -37,6 +37,7 @@ class Scene:
     turbulence: str = "synthetic"
     moving_contacts: str = "paths"
     substep_rates: str = "shared"
+    fluid_feedback: bool = False
     slow: bool = False
 
 
@@ -55,6 +56,10 @@ SCENES = [
     Scene("sigma_phi = 1.0, two sub-step rates", sigma_phi=1.0, size=(16, 16), duration=0.03,
           substep_rates="two_rate"),
     Scene("step 10x the default, two sub-step rates", dt_factor=10.0, substep_rates="two_rate"),
+    Scene("tau* = 1.0, the flow losing what the moving grains take", shields=1.0, duration=0.03,
+          substep_rates="two_rate", fluid_feedback=True),
+    Scene("A = 2, the flow losing what the moving grains take", amplitude=2.0, substep_rates="two_rate",
+          fluid_feedback=True),
     Scene("tau* = 1.0, sigma_phi = 1.0, larger bed", shields=1.0, sigma_phi=1.0, size=(32, 16), duration=0.1,
           slow=True),
     Scene("step 10x the default at tau* = 0.5", shields=0.5, dt_factor=10.0, duration=0.3, slow=True),
@@ -63,6 +68,8 @@ SCENES = [
           slow=True),
     Scene("reference bed 40 x 20 D50, tau* = 0.3, two sub-step rates", shields=0.3, size=(40, 20), layers=4.0,
           duration=0.2, substep_rates="two_rate", slow=True),
+    Scene("reference bed 40 x 20 D50, tau* = 0.3, the flow losing what the moving grains take", shields=0.3,
+          size=(40, 20), layers=4.0, duration=0.2, substep_rates="two_rate", fluid_feedback=True, slow=True),
     Scene("long run: 1e5 steps at tau* = 0.03, steady", shields=0.03, turbulence=None, duration=100.0,
           slow=True),
 ]
@@ -75,7 +82,8 @@ def run_scene(scene, seed=1):
                            sigma_phi=scene.sigma_phi, layers=scene.layers, seed=seed)
     patch = Patch(bed, shields=scene.shields, turbulence=scene.turbulence, amplitude=scene.amplitude,
                   dt=1e-3 * scene.dt_factor, seed=seed, bed_slope_angle=math.radians(scene.slope_deg),
-                  moving_contacts=scene.moving_contacts, substep_rates=scene.substep_rates)
+                  moving_contacts=scene.moving_contacts, substep_rates=scene.substep_rates,
+                  fluid_feedback=scene.fluid_feedback)
     fixed_top = bed.positions[bed.fixed, 2].max()
     t0 = time.perf_counter()
     try:
