@@ -101,3 +101,26 @@ def test_bad_feedback_relaxation_is_refused():
         Patch(_one_grain_over_a_fixed_layer(), shields=0.1, feedback_relaxation=0.0)
     with pytest.raises(ValueError, match="fluid_feedback"):
         Patch(_one_grain_over_a_fixed_layer(), shields=0.1, fluid_feedback="yes")
+
+
+def test_the_component_hands_the_option_to_its_patches():
+    """BedloadDNS(..., fluid_feedback=True): every node's patch runs with the flow's loss, and moves less at tau* = 0.3."""
+    from landlab import RasterModelGrid
+
+    from landlab_bedload_dns import BedloadDNS
+
+    fluxes = []
+    for on in (False, True):
+        grid = RasterModelGrid((3, 3), xy_spacing=5.0)
+        depth, shields = 0.05, 0.3
+        grid.add_field("topographic__elevation", -shields * 1.65 * 0.005 / depth * grid.x_of_node, at="node")
+        grid.add_full("surface_water__depth", depth, at="node")
+        comp = BedloadDNS(grid, patch_length=20, patch_width=10, layers=2, sample_duration=0.1, spinup=0.1, seed=1,
+                          fluid_feedback=on)
+        comp.run_one_step(60.0)
+        patches = comp.patches
+        assert patches and all(p.options.fluid_feedback is on for p in patches.values())
+        fluxes.append(float(grid.at_node["bedload_sediment__einstein_number"][grid.core_nodes].mean()))
+    # six reference beds at tau* = 0.3: 2.7 against 0.26 (docs/validation.md 1f); a factor 2 leaves room
+    # for one small bed
+    assert fluxes[1] < 0.5 * fluxes[0]
