@@ -96,7 +96,10 @@ CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # a version-1 file would load arrays of the old layout, so it is refused
 # 3 (2026-12-15): the parameter table grew again (substep_rates)
 # 4 (2026-12-17): and again (the neighbour-list switch)
-CHECKPOINT_VERSION = 4
+# 5 (2026-12-18): and again (the isolated-grain switch, which 4 missed, and the flow's loss to the moving
+# grains), and a Patch keeps the moving grains' drag; a loaded Patch's tables are also checked against
+# the layout the kernels read
+CHECKPOINT_VERSION = 5
 
 
 def _checkpoint_classes():
@@ -161,6 +164,19 @@ def _write_object(group, obj, digest):
         text = json.dumps(content, sort_keys=True)
         group.setncattr(attr, text)
         digest.update(text.encode())
+
+
+def _check_layout(path, key, obj):
+    """Refuse a Patch whose parameter or per-grain table is not of the layout the kernels read."""
+    if type(obj).__name__ != "Patch":
+        return
+    from .integrator import N_GCONST
+    from .options import N_PARAMS
+
+    if obj._par.shape != (N_PARAMS,) or obj._gconst.ndim != 2 or obj._gconst.shape[1] != N_GCONST:
+        raise ValueError(f"checkpoint {path!r}: patch {key!r} has tables of another layout (parameters "
+                         f"{obj._par.shape}, per-grain {obj._gconst.shape}; this package reads ({N_PARAMS},) "
+                         f"and (grains, {N_GCONST}))")
 
 
 def _read_object(group, digest):
@@ -263,6 +279,8 @@ def load_checkpoint(path):
             objects = {key: _read_object(nc.groups[key], digest) for key in sorted(nc.groups)}
             if nc.getncattr("sha256") != digest.hexdigest():
                 raise ValueError(f"checkpoint {path!r} is corrupt: its checksum does not match its content")
+        for key, obj in objects.items():
+            _check_layout(path, key, obj)
     except ValueError:
         raise
     except (OSError, RuntimeError, KeyError, AttributeError, IndexError, TypeError) as err:

@@ -108,6 +108,14 @@ def test_bad_checkpoints_give_clear_errors(tmp_path):
     assert not any(p.name.endswith(".partial") for p in tmp_path.iterdir())
 
 
+def test_a_patch_with_tables_of_another_layout_is_refused(tmp_path):
+    patch = Patch(GrainBed.deposit(length=0.05, width=0.05, d50=0.005, sigma_phi=0.5, layers=1, seed=1), shields=0.05)
+    patch._par = patch._par[:-1]            # as a file of an older layout, with the version unchanged, would be
+    patch.save(tmp_path / "short.nc")
+    with pytest.raises(ValueError, match="another layout"):
+        Patch.load(tmp_path / "short.nc")
+
+
 def test_component_checkpoint_restart_in_a_new_process(tmp_path):
     def make(grid):
         return BedloadDNS(grid, seed=4, **SMALL)
