@@ -1867,19 +1867,19 @@ def turbulence_at(t, fluct, par):
 
 
 @njit_uncounted
-def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, phi, deficit):
+def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, fed_back, phi, deficit):
     """Set ``1 + A f(t - x / Uc)`` on every exposed grain; queue resting grains it may move.
 
-    With ``fluid_feedback`` the factor is also scaled by ``U / U0`` at the
-    grain's centre (:func:`.feedback.velocity_ratio` of ``phi`` and
-    ``deficit``).  A REST grain is re-tested only when its factor leaves the
-    range it was already shown to withstand (see :func:`widen_tested_range`).
+    With ``fed_back`` (``fluid_feedback`` in a log-law flow) the factor is
+    also scaled by ``U / U0`` at the grain's centre
+    (:func:`.feedback.velocity_ratio` of ``phi`` and ``deficit``).  A REST
+    grain is re-tested only when its factor leaves the range it was already
+    shown to withstand (see :func:`widen_tested_range`).
     """
     amp = par[P_AMP]
     inv_uc = par[P_INV_UC]
     dt = par[P_FL_DT]
     accelerating = par[P_FLUID_ACC] > 0.0
-    fed_back = par[P_FEEDBACK] > 0.0
     # without advection every grain reads the record at t: once per step
     f_t = df_t = 0.0
     if amp != 0.0:
@@ -2561,7 +2561,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             gust = 1.0 + par[P_AMP] * turbulence_at(t, fluct, par) if par[P_AMP] != 0.0 else 1.0
             stress_profile(drag, max(tau_bed * gust * gust, 1e-12 * tau_bed), par[P_FB_DZ], par[P_Z0], phi, deficit)
         if par[P_AMP] != 0.0 or fed_back:
-            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, phi, deficit)
+            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, fed_back, phi, deficit)
         lap(clock, PH_SHELTERING)
         if sheltered:
             z_cap = math.nan            # worked out for the first grain that needs it
