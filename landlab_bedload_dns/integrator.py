@@ -146,7 +146,12 @@ COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stic
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
-N_FDIAG = 5
+# the streamwise momentum budget of the moving grains, (m + m_a) v_x summed (N s): the drag the flow gave
+# them, the change of their momentum over the steps, and what each phase of a sub-step and each kind of
+# event changed (the phases add up to the net change)
+(F_MB_DRAG, F_MB_NET, F_MB_ISOLATED, F_MB_PRESSED, F_MB_START, F_MB_ADVANCE, F_MB_UNDO, F_MB_SETTLING,
+ F_MB_STATIONARY, F_MB_HOLDING, F_MB_PAIRS, F_MB_STALLS) = range(5, 17)
+N_FDIAG = 17
 
 # event log columns
 E_TIME, E_GRAIN, E_FROM, E_TO, E_X, E_Y, E_Z, E_PARTNER = range(8)
@@ -1585,6 +1590,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             # no room to move with this velocity: the grain stops among the grains it
             # touches and starts again from rest, if the REST test lets it; a second
             # stall in one sub-step means it is jammed, and it rests
+            fdiag[F_MB_STALLS] -= translational_mass(i, gconst) * v[0]      # it starts again from rest, or rests
             k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
             if stalls > 1:
                 come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par)
@@ -1608,7 +1614,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
                                 nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i,
-                                stamp, queue, qinfo):
+                                stamp, queue, qinfo, fdiag):
             counts[C_WAITED] += 1
             break           # the partner moves away, or holds it: wait, the rest of this sub-step
         if is_stationary(state[i]):
@@ -1627,7 +1633,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
 @njit_uncounted
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
-                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo):
+                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo, fdiag):
     """Resolve the impact of moving grain ``i`` on grain ``m``, ``t_left`` before the sub-step ends (PHYSICS.md §4).
 
     A moving ``m`` is met where its path puts it at that time; if it has
@@ -1685,6 +1691,9 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                 vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
                 vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
+        # (momentum the pair loses through the supports: the impulse acts on the motions they allow)
+        fdiag[F_MB_PAIRS] += (translational_mass(i, gconst) * (vi_new[0] - v[0])
+                              + translational_mass(m, gconst) * (vm_new[0] - vm[0]))
         if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
             # m sits out this sub-step (substep_rates="two_rate"): met where it stands, it
             # joins the sub-step from the impact on
@@ -1737,6 +1746,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         if on_path(m, state, traj_i, stamp):
             start_path(m, m_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
+    vx_in = v[0]
     n = unit(sub(x, path_centre(m, x, t_left, pos, traj, traj_i, stamp, gconst, par, length, width)))
     vn = -dot(v, n)
     if vn < 0.0:
@@ -1790,6 +1800,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         counts[C_STICK_STATIONARY] += 1
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
                                width, h)
+    # momentum the grain leaves with the grain it met (a holding partner gains none of it: §2's rule)
+    fdiag[F_MB_HOLDING if m_holds else F_MB_STATIONARY] += translational_mass(i, gconst) * (vel[i, 0] - vx_in)
     if new == HELD:
         return False        # it stands, against the holding partner, for the rest of the sub-step
     log_event(events, nev, counts, t, i, st, new, x, m)
@@ -2460,6 +2472,21 @@ def end_run(owned, par, nbf, counts, clock):
     par[P_FC_EPOCH] = -par[P_FC_EPOCH]
 
 
+@njit_uncounted
+def _px(moving, nmov, vel, gconst, iso, skip_isolated):
+    """Streamwise momentum of the moving grains, ``sum (m + m_a) v_x`` (N s).
+
+    With ``skip_isolated``, less that of the grains that went their step isolated (``iso``): the
+    sub-steps pass them over, so differences across a sub-step's phases need them not.
+    """
+    p = 0.0
+    for q in range(nmov[0]):
+        i = moving[q]
+        if not (skip_isolated and iso[i]):
+            p += translational_mass(i, gconst) * vel[i, 0]
+    return p
+
+
 @njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
@@ -2554,6 +2581,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
     t = step0 * dt
     for step in range(n_steps):
+        p_step = _px(moving, nmov, vel, gconst, iso, False)
         lap(clock, PH_TURBULENCE)
         if fed_back:
             # the moving layer's drag against the stress the flow brings now: tau (1 + A f)^2 (the record at
@@ -2604,12 +2632,15 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         # free grains that nothing can meet within the step take their sub-steps now, in one go
         # (and need no list); grains that may take the slow rate are left to it
         lap(clock, PH_ISOLATED)
+        p_iso = _px(moving, nmov, vel, gconst, iso, False)
         n_iso = 0
         if par[P_ISOLATED] > 0.0:
             slow_limit = _SLOW_TRAVEL * par[P_SUBSTEP] * d_min if two_rate and n_sub > 1 else -1.0
             n_iso = advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel, state, gconst, par,
                                             length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, iso,
                                             iso_list, iso_path, counts)
+        fdiag[F_MB_ISOLATED] += _px(moving, nmov, vel, gconst, iso, False) - p_iso
+        track = n_iso < nmov[0]     # some grain takes the sub-steps: keep their phases' budget (else none)
         lap(clock, PH_LISTS)
         build_lists(step0 + step, moving, nmov[0], iso, pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
                     nbl, nbf)
@@ -2633,9 +2664,12 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                         slow_mover[g] = False
             counts[C_SUBSTEPS] += 1
             lap(clock, PH_MOVING_CONTACTS)
+            p_a = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
                                   nbl, nbf, cand, moving, nmov, slow_mover, tier, iso, pair_i, pair_j, pair_n,
                                   pair_k, pair_lam, counts)
+            p_b = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
+            fdiag[F_MB_PRESSED] += p_b - p_a
             lap(clock, PH_PATH_SETUP)
             nm = nmov[0]
             if paths:
@@ -2665,6 +2699,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     start_i[g, 0] = state[g]
                     start_i[g, 1] = contacts[g, 0]
                     start_i[g, 2] = contacts[g, 1]
+            p_c = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
+            fdiag[F_MB_START] += p_c - p_b
             n_work = order_downstream_first(work, n_work, moving, nm, slot, listed, pos)
             n_queued = 0
             q = 0
@@ -2687,6 +2723,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
+            p_d = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
+            fdiag[F_MB_ADVANCE] += p_d - p_c
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, par, length,
                               width, levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i,
@@ -2697,13 +2735,16 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     if rolls_on_moving(g, state, contacts, traj, traj_i, -1):
                         drop_moving_contacts(g, t_sub + h_s, h_s, pos, vel, state, contacts, supports, gconst, par,
                                              length, width, ids, counts, events, nev, traj, traj_i, -1)
+                fdiag[F_MB_UNDO] += (_px(moving, nmov, vel, gconst, iso, True) if track else 0.0) - p_d
         lap(clock, PH_SETTLING)
+        p_f = _px(moving, nmov, vel, gconst, iso, False)
         for q in range(n_iso):
             iso[iso_list[q]] = False
         t = (step0 + step + 1) * dt
         settle_slow_grains(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                            cand, moving, slot, nmov, slow, counts, events, nev, ids, centres, rsum, step_x, step_of,
                            step0 + step, dt)
+        fdiag[F_MB_SETTLING] += _px(moving, nmov, vel, gconst, iso, False) - p_f
         lap(clock, PH_SERIES)
         q_sum = 0.0
         v_sum = 0.0
@@ -2736,6 +2777,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 3] = n_fast
         series[step, 4] = v_fast
         series[step, 5] = drag_sum
+        fdiag[F_MB_DRAG] += drag_sum * area * dt
+        fdiag[F_MB_NET] += _px(moving, nmov, vel, gconst, iso, False) - p_step
         if fed_back:
             relax(drag, step_drag, fb_weight)
     end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)

@@ -72,6 +72,11 @@ _EVENT_LOG = 20000
 _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 # columns of the per-step series written by the kernel
 _S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST, _S_DRAG = range(6)
+# the momentum budget's entries (PatchResult.momentum_budget) and their slots in the kernel's diagnostics
+_BUDGET = {"drag": kern.F_MB_DRAG, "net": kern.F_MB_NET, "isolated": kern.F_MB_ISOLATED,
+           "contact_impulses": kern.F_MB_PRESSED, "contacts_dropped": kern.F_MB_START, "advance": kern.F_MB_ADVANCE,
+           "safety_net": kern.F_MB_UNDO, "settling": kern.F_MB_SETTLING, "impacts_on_stationary": kern.F_MB_STATIONARY,
+           "holding_partners": kern.F_MB_HOLDING, "pairs_through_supports": kern.F_MB_PAIRS, "stalls": kern.F_MB_STALLS}
 _N_SERIES = kern._N_SERIES
 
 
@@ -476,6 +481,7 @@ class Patch:
         while done < total:
             if done == n_spin:
                 window_counts = counts.copy()
+                window_fdiag = fdiag.copy()
             # the flow is refreshed every `update` steps of the patch's whole life, so a run split in
             # pieces refreshes where one long run would
             stops = [total - done, update - self._steps % update]
@@ -530,6 +536,7 @@ class Patch:
             spent["other"] = max(0.0, time.perf_counter() - wall_start - kernel_s - flow_s)
         if window_counts is None:
             window_counts = np.zeros_like(counts)
+            window_fdiag = np.zeros_like(fdiag)
         floor = events[: min(nev[0], _EVENT_LOG)]
         floor = floor[floor[:, 3] == FIXED]
         if counts[kern.C_FLOOR] > 0:
@@ -545,7 +552,7 @@ class Patch:
         if self.turbulence is not None and self._par[P_INV_UC] == 0.0:
             t_steps = self.time - (n_win - np.arange(n_win)) * self.dt
             f_series = np.array([kern.turbulence_at(t, self._fluct, self._par) for t in t_steps])
-        return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag,
+        return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag, fdiag - window_fdiag,
                            events[: nev[0]].copy(), records, window=(self.time - n_win * self.dt, self.time),
                            n_surface=np.mean(n_surface) if n_surface else float(surface_grains(self.bed, self._cells).sum()),
                            fluctuation=f_series, costs=spent)
@@ -631,8 +638,8 @@ class PatchResult:
         kernel calls (``"flow_update"``) and elsewhere (``"other"``); else None.
     """
 
-    def __init__(self, patch, series, counts, window_counts, fdiag, events, records, window, n_surface,
-                 fluctuation, costs=None):
+    def __init__(self, patch, series, counts, window_counts, fdiag, window_fdiag, events, records, window,
+                 n_surface, fluctuation, costs=None):
         self.options = patch.options
         self.dt = patch.dt
         self.seed = patch.seed
@@ -660,6 +667,7 @@ class PatchResult:
         self.diagnostics["transitions"] = {_STATE_ORDER[a]: {_STATE_ORDER[b]: int(trans[a, b]) for b in range(5)}
                                            for a in range(5)}
         self.diagnostics["max_overlap"] = float(fdiag[kern.F_MAX_OVERLAP])
+        self._budget = {name: float(window_fdiag[k]) for name, k in _BUDGET.items()}
         wt = window_counts[kern.N_COUNTS:].reshape(5, 5)
         self._entrained = int(wt[REST, ROLL1] + wt[REST, ROLL2] + wt[REST, FREE])
         self.events = events
@@ -694,6 +702,39 @@ class PatchResult:
         """Mean ``v_x`` (m/s) of the grains moving downstream faster than ``0.1 u*``: the grains an
         observer tracks as moving (Fernandez Luque & van Beek's U_p); NaN if none."""
         return self._vx_fast / self._n_fast if self._n_fast > 0 else float("nan")
+
+    @property
+    def momentum_budget(self):
+        """Where the streamwise momentum the flow gave the moving grains went over the window.
+
+        ``drag`` is the drag impulse (N s, the drag of each step's end over the
+        step) and ``net`` the change of the moving grains' momentum
+        ``sum (m + m_a) v_x``; the other entries are what each part of the
+        steps changed, as shares of ``drag`` (negative: lost).  ``isolated``,
+        ``contact_impulses``, ``contacts_dropped``, ``advance``,
+        ``safety_net`` and ``settling`` are the phases of a step and add up to
+        ``net`` to round-off; ``advance``
+        holds the drag and, besides the events below, the constraint forces of
+        grains rolling on the bed; ``impacts_on_stationary``,
+        ``holding_partners`` (met as stationary grains, gaining nothing),
+        ``pairs_through_supports`` (two moving grains' impulses on the
+        motions their supports allow) and ``stalls`` are events within it.
+
+        Examples
+        --------
+        >>> from landlab_bedload_dns import GrainBed, Patch
+        >>> bed = GrainBed.deposit(length=0.06, width=0.04, d50=0.005, sigma_phi=0.5, layers=1, seed=2)
+        >>> b = Patch(bed, shields=0.2).run(duration=0.02).momentum_budget
+        >>> sorted(b)[:3]
+        ['advance', 'contact_impulses', 'contacts_dropped']
+        """
+        raw = self._budget
+        drag = raw["drag"]
+        out = {"drag": drag, "net": raw["net"] / drag if drag else float("nan")}
+        for name, value in raw.items():
+            if name not in out:
+                out[name] = value / drag if drag else float("nan")
+        return out
 
     @property
     def moving_drag_fraction(self):

@@ -124,3 +124,23 @@ def test_the_component_hands_the_option_to_its_patches():
     # six reference beds at tau* = 0.3: 2.7 against 0.26 (docs/validation.md 1f); a factor 2 leaves room
     # for one small bed
     assert fluxes[1] < 0.5 * fluxes[0]
+
+
+def test_momentum_budget_closes_and_a_lone_free_grain_keeps_all_the_drag():
+    """The phases of the steps add up to the net change (bookkeeping); a free grain touching nothing gains the
+    whole drag impulse (Newton: (m + m_a) dv/dt = F), to the error of taking the drag once a step."""
+    dt = 1e-4
+    res = Patch(_one_grain_over_a_fixed_layer(), shields=0.1, dt=dt).run(duration=30 * dt)
+    b = res.momentum_budget
+    phases = ("isolated", "contact_impulses", "contacts_dropped", "advance", "safety_net", "settling")
+    assert sum(b[k] for k in phases) == pytest.approx(b["net"], abs=1e-12)
+    assert b["drag"] == pytest.approx(res.moving_drag_series.sum() * dt * 0.04 * 0.04, rel=1e-12)
+    # the drag is taken at each step's end while the grain speeds up: first order in dt (1.0020 at 1e-4, 1.0010 at
+    # 5e-5)
+    assert b["net"] == pytest.approx(1.0, abs=4e-3)
+    for event in ("impacts_on_stationary", "holding_partners", "pairs_through_supports", "stalls"):
+        assert b[event] == 0.0
+    bed = GrainBed.deposit(length=0.1, width=0.05, d50=0.005, sigma_phi=0.5, layers=2, seed=3)
+    dense = Patch(bed, shields=0.3, turbulence="synthetic", seed=3).run(duration=0.05, spinup=0.05).momentum_budget
+    assert sum(dense[k] for k in phases) == pytest.approx(dense["net"], abs=1e-9)
+    assert dense["impacts_on_stationary"] < 0.0
