@@ -146,12 +146,12 @@ COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stic
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)
-# the streamwise momentum budget of the moving grains, (m + m_a) v_x summed (N s): the drag the flow gave
-# them, the change of their momentum over the steps, and what each phase of a sub-step and each kind of
-# event changed (the phases add up to the net change)
-(F_MB_DRAG, F_MB_NET, F_MB_ISOLATED, F_MB_PRESSED, F_MB_START, F_MB_ADVANCE, F_MB_UNDO, F_MB_SETTLING,
- F_MB_STATIONARY, F_MB_HOLDING, F_MB_PAIRS, F_MB_STALLS) = range(5, 17)
-N_FDIAG = 17
+# the streamwise momentum budget of the moving grains, (m + m_a) v_x summed (N s): the change of their
+# momentum over the steps, and what each phase of a sub-step and each kind of event changed (the phases
+# add up to the net change; the drag that fed it is the series' drag column)
+(F_MB_NET, F_MB_ISOLATED, F_MB_PRESSED, F_MB_START, F_MB_ADVANCE, F_MB_UNDO, F_MB_SETTLING,
+ F_MB_STATIONARY, F_MB_HOLDING, F_MB_PAIRS, F_MB_STALLS) = range(5, 16)
+N_FDIAG = 16
 
 # event log columns
 E_TIME, E_GRAIN, E_FROM, E_TO, E_X, E_Y, E_Z, E_PARTNER = range(8)
@@ -2777,7 +2777,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         series[step, 3] = n_fast
         series[step, 4] = v_fast
         series[step, 5] = drag_sum
-        fdiag[F_MB_DRAG] += drag_sum * area * dt
         fdiag[F_MB_NET] += _px(moving, nmov, vel, gconst, iso, False) - p_step
         if fed_back:
             relax(drag, step_drag, fb_weight)

@@ -73,7 +73,7 @@ _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 # columns of the per-step series written by the kernel
 _S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST, _S_DRAG = range(6)
 # the momentum budget's entries (PatchResult.momentum_budget) and their slots in the kernel's diagnostics
-_BUDGET = {"drag": kern.F_MB_DRAG, "net": kern.F_MB_NET, "isolated": kern.F_MB_ISOLATED,
+_BUDGET = {"net": kern.F_MB_NET, "isolated": kern.F_MB_ISOLATED,
            "contact_impulses": kern.F_MB_PRESSED, "contacts_dropped": kern.F_MB_START, "advance": kern.F_MB_ADVANCE,
            "safety_net": kern.F_MB_UNDO, "settling": kern.F_MB_SETTLING, "impacts_on_stationary": kern.F_MB_STATIONARY,
            "holding_partners": kern.F_MB_HOLDING, "pairs_through_supports": kern.F_MB_PAIRS, "stalls": kern.F_MB_STALLS}
@@ -728,13 +728,9 @@ class PatchResult:
         >>> sorted(b)[:3]
         ['advance', 'contact_impulses', 'contacts_dropped']
         """
-        raw = self._budget
-        drag = raw["drag"]
-        out = {"drag": drag, "net": raw["net"] / drag if drag else float("nan")}
-        for name, value in raw.items():
-            if name not in out:
-                out[name] = value / drag if drag else float("nan")
-        return out
+        drag = float(self.moving_drag_series.sum()) * self.bed.length * self.bed.width * self.dt
+        shares = {name: value / drag if drag else float("nan") for name, value in self._budget.items()}
+        return {"drag": drag, **shares}
 
     @property
     def moving_drag_fraction(self):
