@@ -45,6 +45,8 @@ from .flow import FLOW_UNIFORM, profile_velocity, shelter_at
 from .unmanaged import njit_uncounted
 
 DRAG_LAWS = {"dallavalle": 0, "schiller_naumann": 1, "constant": 2}
+# C_D = c0 + c1 / Re: the drag of a grain at rest is a f|f| + b f in the factor f of the flow
+QUADRATIC_IN_FACTOR = (DRAG_LAWS["dallavalle"], DRAG_LAWS["constant"])
 
 _GL_X = np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563, 0.8611363115940526])
 _GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461, 0.3478548451374538])

@@ -60,7 +60,7 @@ from .costs import (PH_EVENT_LOCATION, PH_EVENT_RESOLUTION, PH_EVENT_SEARCH, PH_
 from .flow import (FLOW_LOG_LAW, FLOW_UNIFORM, SHELTER_TERMS, highest_centre, profile_velocity, shelter_at,
                    shelter_terms)
 from .feedback import FB_BINS, bin_of, relax, stress_profile, velocity_ratio
-from .forces import fluid_force, uniform_flow_force
+from .forces import QUADRATIC_IN_FACTOR, fluid_force, uniform_flow_force
 from .neighbours import F_CELLS, F_LISTED, build_lists, last_list, neighbours, new_lists, note_move
 from .unmanaged import borrowed, hold, njit_counted, njit_uncounted
 from .options import (
@@ -201,6 +201,12 @@ TI_STATE, TI_CA, TI_CB, TI_STAMP, TI_TOUCHED, TI_PREV = range(6)
 N_TRAJ_I = 6
 
 
+# the holding range of a resting grain (:func:`holding_range`): triples of supports whose normals' determinant
+# is at least _HOLD_DET count, and its ends stay a relative _HOLD_MARGIN inside
+_HOLD_DET = 1e-6
+_HOLD_MARGIN = 1e-9
+
+
 # ------------------------------------------------------------------ states
 @njit_uncounted
 def is_stationary(s):
@@ -226,7 +232,7 @@ def force_on(i, x, v, gconst, par):
                 and gconst[i, G_FC_KEY + 6] == gconst[i, G_FACTOR] and gconst[i, G_FC_KEY + 7] == gconst[i, G_DFACTOR]
                 and gconst[i, G_FC_KEY + 8] == gconst[i, G_EXPOSED]):
             return (gconst[i, G_FC_F], gconst[i, G_FC_F + 1], gconst[i, G_FC_F + 2])
-        f = _force_on(i, x, v, gconst, par)
+        f = _force_at(i, x, v, gconst[i, G_FACTOR], gconst, par)
         gconst[i, G_FC_EPOCH] = epoch
         gconst[i, G_FC_KEY], gconst[i, G_FC_KEY + 1], gconst[i, G_FC_KEY + 2] = x
         gconst[i, G_FC_KEY + 3], gconst[i, G_FC_KEY + 4], gconst[i, G_FC_KEY + 5] = v
@@ -235,21 +241,22 @@ def force_on(i, x, v, gconst, par):
         gconst[i, G_FC_KEY + 8] = gconst[i, G_EXPOSED]
         gconst[i, G_FC_F], gconst[i, G_FC_F + 1], gconst[i, G_FC_F + 2] = f
         return f
-    return _force_on(i, x, v, gconst, par)
+    return _force_at(i, x, v, gconst[i, G_FACTOR], gconst, par)
 
 
 @njit_uncounted
-def _force_on(i, x, v, gconst, par):
+def _force_at(i, x, v, factor, gconst, par):
+    """:func:`force_on` under the turbulent factor ``factor`` (the grain's own is ``gconst[i, G_FACTOR]``)."""
     vol = gconst[i, G_VOL]
     w = (par[P_RHO_S] - par[P_RHO]) * vol
     fx, fy, fz = w * par[P_GX], w * par[P_GY], w * par[P_GZ]
     if par[P_DRAG_ON] > 0.0 and gconst[i, G_EXPOSED] > 0.0:
         if par[P_FLOW_KIND] == FLOW_UNIFORM:        # (its own compiled path: still water runs the most steps)
-            dx, dy, dz = uniform_flow_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR], par[P_UX],
+            dx, dy, dz = uniform_flow_force(x[2], gconst[i, G_R], v[0], v[1], v[2], factor, par[P_UX],
                                             gconst[i], G_SHEL, int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU],
                                             int(par[P_DRAG_LAW]), par[P_CD], par[P_CL])
         else:
-            dx, dy, dz = fluid_force(x[2], gconst[i, G_R], v[0], v[1], v[2], gconst[i, G_FACTOR],
+            dx, dy, dz = fluid_force(x[2], gconst[i, G_R], v[0], v[1], v[2], factor,
                                      int(par[P_FLOW_KIND]), par[P_UX], par[P_USTAR], par[P_ZD], par[P_Z0], gconst[i],
                                      G_SHEL, int(gconst[i, G_NSHEL]), par[P_RHO], par[P_NU], int(par[P_DRAG_LAW]),
                                      par[P_CD], par[P_CENTRE] > 0.0, par[P_CL])
@@ -1068,6 +1075,135 @@ def widen_tested_range(i, gconst, par):
 
 
 @njit_uncounted
+def widen_to_holding_range(i, x, centres, k, f, gconst, par):
+    """Grain ``i`` passed the REST test at ``x`` on the supports at ``centres[:k]`` under the force ``f``.
+
+    Its tested range grows to every factor over which those supports hold it
+    (:func:`holding_range`), or, where that is not known, to its present
+    factor (:func:`widen_tested_range`).
+    """
+    widen_tested_range(i, gconst, par)
+    lo, hi = holding_range(i, x, centres, k, f, gconst, par)
+    if lo <= hi:
+        gconst[i, G_F_LO] = min(gconst[i, G_F_LO], lo)
+        gconst[i, G_F_HI] = max(gconst[i, G_F_HI], hi)
+
+
+@njit_uncounted
+def holding_range(i, x, centres, k, f_rest, gconst, par):
+    """The turbulent factors ``(lo, hi)`` over which the supports at ``centres[:k]`` hold grain ``i`` at ``x``.
+
+    ``f_rest`` is its force at rest under its present factor, which passed.
+
+    Without lift or the fluid's acceleration the force at rest is
+    ``W + D(f) e_x``; for the drag laws with ``C_D = c0 + c1/Re``
+    (``"dallavalle"``, ``"constant"``) ``D(f) = a f|f| + b f``, known from two
+    factors.  The forces the supports balance (``sum N_k n_k = -F``, every
+    ``N_k >= 0``) form a convex cone, which the line ``W + D e_x`` cuts in an
+    interval of ``D``: the union of the intervals of the triples of supports
+    (grown from the present ``D``, which passed).  Only well-conditioned
+    triples count, and the ends are kept a relative 1e-9 inside, so every
+    factor of the range passes the REST test, whose tolerance is 1e-9 of the
+    force.  ``(nan, nan)`` where no range is known.
+    """
+    f_now = gconst[i, G_FACTOR]
+    if k < 3 or par[P_CL] > 0.0 or par[P_FLUID_ACC] > 0.0 or not (par[P_DRAG_ON] > 0.0 and
+                                                                  gconst[i, G_EXPOSED] > 0.0):
+        return math.nan, math.nan
+    law = int(par[P_DRAG_LAW])
+    if law != QUADRATIC_IN_FACTOR[0] and law != QUADRATIC_IN_FACTOR[1]:
+        return math.nan, math.nan
+    rest = (0.0, 0.0, 0.0)
+    w = _force_at(i, x, rest, 0.0, gconst, par)         # the weight: no drag at a factor of zero
+    d1 = _force_at(i, x, rest, 1.0, gconst, par)[0] - w[0]
+    d2 = _force_at(i, x, rest, 2.0, gconst, par)[0] - w[0]
+    d_now = f_rest[0] - w[0]
+    a = 0.5 * d2 - d1
+    b = d1 - a
+    scale = abs(a) + abs(b)
+    if a < -1e-12 * scale or b < -1e-12 * scale or \
+            abs(a * f_now * abs(f_now) + b * f_now - d_now) > 1e-12 * (scale * (1.0 + f_now * f_now)):
+        return math.nan, math.nan
+    a = max(a, 0.0)
+    b = max(b, 0.0)
+    if a == 0.0 and b == 0.0:
+        return -math.inf, math.inf        # no drag at any factor: the test that passed holds for all
+    lo = hi = d_now
+    again = True
+    while again:
+        apart = False        # a triple's interval that does not (yet) meet the range
+        grown = False
+        for p in range(k):
+            n1 = unit(sub(x, (centres[p, 0], centres[p, 1], centres[p, 2])))
+            for q in range(p + 1, k):
+                n2 = unit(sub(x, (centres[q, 0], centres[q, 1], centres[q, 2])))
+                for r in range(q + 1, k):
+                    n3 = unit(sub(x, (centres[r, 0], centres[r, 1], centres[r, 2])))
+                    t_lo, t_hi = _triple_holding(n1, n2, n3, w)
+                    if t_lo > t_hi:
+                        continue
+                    if t_lo > hi or t_hi < lo:
+                        apart = True
+                    elif t_lo < lo or t_hi > hi:
+                        lo = min(lo, t_lo)
+                        hi = max(hi, t_hi)
+                        grown = True
+        again = apart and grown
+    w_mag = norm(w)
+    if lo > -math.inf:
+        lo += _HOLD_MARGIN * (w_mag + abs(lo))
+    if hi < math.inf:
+        hi -= _HOLD_MARGIN * (w_mag + abs(hi))
+    if not lo <= d_now <= hi:
+        return math.nan, math.nan
+    return _factor_of_drag(lo, a, b), _factor_of_drag(hi, a, b)
+
+
+@njit_uncounted
+def _triple_holding(n1, n2, n3, w):
+    """The drags ``D`` for which supports of normals ``n1, n2, n3`` balance ``W + D e_x`` with ``N >= 0``.
+
+    ``(inf, -inf)`` (empty) for a triple that is not well conditioned.
+    """
+    c23 = cross(n2, n3)
+    det = dot(n1, c23)
+    if abs(det) < _HOLD_DET:
+        return math.inf, -math.inf
+    lo = -math.inf
+    hi = math.inf
+    for m in range(3):
+        # N_m = p + D q by Cramer's rule, for the right-hand side -W - D e_x
+        if m == 0:
+            p = -dot(w, c23) / det
+            q = -c23[0] / det
+        elif m == 1:
+            c31 = cross(n3, n1)
+            p = -dot(w, c31) / det
+            q = -c31[0] / det
+        else:
+            c12 = cross(n1, n2)
+            p = -dot(w, c12) / det
+            q = -c12[0] / det
+        if q > 0.0:
+            lo = max(lo, -p / q)
+        elif q < 0.0:
+            hi = min(hi, -p / q)
+        elif p < 0.0:
+            return math.inf, -math.inf
+    return lo, hi
+
+
+@njit_uncounted
+def _factor_of_drag(d, a, b):
+    """The factor ``f`` with ``a f|f| + b f = d`` (``a, b >= 0``, not both zero; infinite ``d`` gives itself)."""
+    if math.isinf(d):
+        return d
+    y = abs(d)
+    f = 2.0 * y / (b + math.sqrt(b * b + 4.0 * a * y))
+    return f if d >= 0.0 else -f
+
+
+@njit_uncounted
 def flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
                     buf, length, width, r_max):
     """Flag for re-testing every REST grain that leans on grain ``i``."""
@@ -1832,7 +1968,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         if st == REST or st < 0:
             for s in range(m):
                 supports[i, s] = ids[s] if s < k else -1
-            widen_tested_range(i, gconst, par)
+            widen_to_holding_range(i, x, centres, k, f, gconst, par)
             continue
         state[i] = st
         contacts[i, 0] = ids[a] if a >= 0 else -1

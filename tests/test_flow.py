@@ -269,6 +269,49 @@ def test_static_threshold_agrees_with_the_kernel():
     assert np.all(np.isinf(Patch(bed, shields=0.05, drag=False).critical_shields()[np.isfinite(tc)]))
 
 
+@pytest.mark.parametrize("drag_law", ["dallavalle", "constant"])
+def test_holding_range_is_where_the_rest_test_passes(drag_law):
+    """The factors over which its supports hold a resting grain (the kernel's closed form): the REST test passes
+    across the range, and bisection of the test itself finds each finite end just outside it."""
+    from landlab_bedload_dns import integrator as kern
+    from landlab_bedload_dns.contacts import quasi_static_motion
+
+    patch = Patch(small_bed(), shields=0.05, drag_law=drag_law)
+    bed, g, par = patch.bed, patch._gconst, patch._par
+    m = bed.supports.shape[1]
+    ids, centres, rsum, forces = np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty(m), np.empty(m)
+    rest = (0.0, 0.0, 0.0)
+
+    def holds(i, x, k, f):
+        return quasi_static_motion(x, centres, rsum, k, kern._force_at(i, x, rest, f, g, par), forces)[0] == REST
+
+    def flip(i, x, k, inside, outside):
+        for _ in range(80):
+            mid = 0.5 * (inside + outside)
+            inside, outside = (mid, outside) if holds(i, x, k, mid) else (inside, mid)
+        return inside
+
+    ends = 0
+    for i in np.nonzero((bed.state == REST) & (g[:, kern.G_EXPOSED] > 0))[0]:
+        x = tuple(bed.positions[i])
+        k = kern.stationary_supports(i, x, bed.supports, bed.state, bed.positions, g, bed.length, bed.width, ids,
+                                     centres, rsum)
+        if k < 3 or not holds(i, x, k, 1.0):
+            continue
+        lo, hi = kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, g, par), g, par)
+        assert lo <= 1.0 <= hi
+        assert all(holds(i, x, k, f) for f in np.linspace(max(lo, -30.0), min(hi, 30.0), 41))
+        for end, outside in ((hi, 100.0), (lo, -100.0)):
+            if np.isfinite(end) and not holds(i, x, k, outside):
+                found = flip(i, x, k, end, outside)
+                # inside what passes, and short of it by no more than the REST test's own tolerance (support
+                # forces down to -1e-9 of the force) moves the end through a triple of determinant >= 1e-6
+                assert (found - end) * np.sign(outside) >= 0.0
+                assert abs(found - end) <= 1e-3 * abs(end)
+                ends += 1
+    assert ends >= 10
+
+
 def test_critical_shields_after_a_run_does_not_reuse_the_kernels_forces():
     """Forces kept within a run (same grain, place, velocity) are not served to the threshold sweep over u*."""
     from landlab_bedload_dns import integrator as kern
