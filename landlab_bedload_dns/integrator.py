@@ -1171,19 +1171,10 @@ def _triple_holding(n1, n2, n3, w):
         return math.inf, -math.inf
     lo = -math.inf
     hi = math.inf
-    for m in range(3):
-        # N_m = p + D q by Cramer's rule, for the right-hand side -W - D e_x
-        if m == 0:
-            p = -dot(w, c23) / det
-            q = -c23[0] / det
-        elif m == 1:
-            c31 = cross(n3, n1)
-            p = -dot(w, c31) / det
-            q = -c31[0] / det
-        else:
-            c12 = cross(n1, n2)
-            p = -dot(w, c12) / det
-            q = -c12[0] / det
+    # N_m = p + D q by Cramer's rule for the right-hand side -W - D e_x: (rhs . c_m) / det
+    for c in (c23, cross(n3, n1), cross(n1, n2)):
+        p = -dot(w, c) / det
+        q = -c[0] / det
         if q > 0.0:
             lo = max(lo, -p / q)
         elif q < 0.0:
