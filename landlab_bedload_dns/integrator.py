@@ -1104,11 +1104,15 @@ def holding_range(i, x, centres, k, f_rest, gconst, par):
     (grown from the present ``D``, which passed).  Only well-conditioned
     triples count, and the ends are kept a relative 1e-9 inside, so every
     factor of the range passes the REST test, whose tolerance is 1e-9 of the
-    force.  ``(nan, nan)`` where no range is known.
+    force.  ``(nan, nan)`` where no range is known, and in steady flow (``A = 0``),
+    where the factor moves only with ``fluid_feedback`` and the present one is
+    kept as before.
     """
     f_now = gconst[i, G_FACTOR]
     if k < 3 or par[P_CL] > 0.0 or par[P_FLUID_ACC] > 0.0 or not (par[P_DRAG_ON] > 0.0 and
                                                                   gconst[i, G_EXPOSED] > 0.0):
+        return math.nan, math.nan
+    if par[P_AMP] == 0.0:
         return math.nan, math.nan
     law = int(par[P_DRAG_LAW])
     if law != QUADRATIC_IN_FACTOR[0] and law != QUADRATIC_IN_FACTOR[1]:

@@ -276,8 +276,9 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
     from landlab_bedload_dns import integrator as kern
     from landlab_bedload_dns.contacts import quasi_static_motion
 
-    patch = Patch(small_bed(), shields=0.05, drag_law=drag_law)
+    patch = Patch(small_bed(), shields=0.05, drag_law=drag_law, turbulence="synthetic")
     bed, g, par = patch.bed, patch._gconst, patch._par
+    assert np.all(g[:, kern.G_FACTOR] == 1.0)
     m = bed.supports.shape[1]
     ids, centres, rsum, forces = np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty(m), np.empty(m)
     rest = (0.0, 0.0, 0.0)
@@ -310,6 +311,12 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
                 assert abs(found - end) <= 1e-3 * abs(end)
                 ends += 1
     assert ends >= 10
+    # in steady flow (A = 0) no range is worked out: the factor stays 1
+    steady = Patch(small_bed(), shields=0.05, drag_law=drag_law)
+    assert steady.bed.state[i] == REST and steady._gconst[i, kern.G_EXPOSED] > 0
+    assert np.isnan(kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, steady._gconst,
+                                                                        steady._par), steady._gconst,
+                                       steady._par)[0])
 
 
 def test_critical_shields_after_a_run_does_not_reuse_the_kernels_forces():
