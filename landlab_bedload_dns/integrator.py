@@ -87,6 +87,7 @@ from .options import (
     P_GX,
     P_GY,
     P_GZ,
+    P_HOLD_EXCHANGE,
     P_INV_UC,
     P_ISOLATED,
     P_MAX_SUBSTEPS,
@@ -1556,6 +1557,88 @@ def friction_impulse(slip, w_slip, mu, j_normal):
     return min(slip / w_slip, mu * j_normal)
 
 
+@njit_uncounted
+def pair_impulse(i, st, x, v, m, xm, vm, n, j_imp, mi, mm, pn_i, pn_m, pos, state, contacts, gconst, par, length,
+                 width):
+    """Velocities of grains ``i`` and ``m`` after the normal impulse ``j_imp`` along ``n`` (towards ``i``).
+
+    ``mi``, ``mm``, ``pn_i``, ``pn_m``: :func:`pair_response`.  With
+    ``impact_friction``, a Coulomb impulse equal and opposite along the
+    contact's slip, on the motions each grain allows, as well.
+    """
+    vi_new = add_scaled(v, j_imp / mi, pn_i)
+    vm_new = add_scaled(vm, -j_imp / mm, pn_m)
+    if par[P_MU_IMPACT] > 0.0:
+        u_t = tangential_part(sub(vi_new, vm_new), n)
+        slip = norm(u_t)
+        if slip > 0.0:
+            t_hat = scale(1.0 / slip, u_t)
+            pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
+            pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
+            w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT] + dot(pt_m, t_hat) / mm + \
+                1.0 / gconst[m, G_INERT]
+            j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
+            vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
+            vm_new = add_scaled(vm_new, j_t / mm, pt_m)
+    return vi_new, vm_new
+
+
+@njit_uncounted
+def keep_rolling_constraints(g, other, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
+                             moving, slot, nmov, counts, events, nev):
+    """After an impulse, rolling grain ``g`` keeps its supports: its velocity into them is dropped and its motion
+    chosen again (:func:`choose_moving_motion`; ``other``: the grain met, for the event log).  Returns its state."""
+    sg = state[g]
+    if sg != ROLL1 and sg != ROLL2:
+        return sg
+    xg = (pos[g, 0], pos[g, 1], pos[g, 2])
+    vg = (vel[g, 0], vel[g, 1], vel[g, 2])
+    mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
+    k = 0
+    for c in (contacts[g, 0], contacts[g, 1]):
+        if c >= 0:
+            ids[k] = c
+            k += 1
+    vg = project_out_of_contacts(vg, xg, ids, k, pos, length, width)
+    new = choose_moving_motion(g, xg, vg, ids, k, mg, pos, gconst, state, contacts, vel, supports, par, length,
+                               width, h)
+    if new != sg:
+        log_event(events, nev, counts, t, g, sg, new, xg, other)
+    if new == REST:
+        set_moving(g, False, moving, slot, nmov)
+    return new
+
+
+@njit_uncounted
+def pass_to_holding_partner(i, m, st, x, v, ca, cb, t, h, pos, vel, state, contacts, supports, gconst, par, length,
+                            width, moving, slot, nmov, counts, events, nev, ids):
+    """Grain ``i`` meets moving grain ``m``, which holds still for the rest of the sub-step
+    (``holding_partners="exchange"``): the impulse two moving grains would exchange.
+
+    ``m`` takes part with the velocity it goes on with (``vel[m]``) where it
+    stands, and each grain on the motions its state allows (:func:`pair_response`):
+    ``m``'s share goes into its velocity for the next sub-step.  Returns
+    ``i``'s velocity after it, the restitution and the streamwise momentum
+    ``m`` gained; what ``i`` is left with towards ``m``, standing, is then
+    taken by ``m`` as by a stationary grain (:func:`resolve_impact`).
+    """
+    xm = (pos[m, 0], pos[m, 1], pos[m, 2])
+    vm = (vel[m, 0], vel[m, 1], vel[m, 2])
+    n = unit(sub(x, image_near(m, x, pos, length, width)))
+    vn = -dot(sub(v, vm), n)
+    mi, mm, pn_i, pn_m, w, e = pair_response(i, st, x, ca, cb, m, state[m], xm, n, vn, pos, contacts, gconst, par,
+                                             length, width)
+    if vn <= 0.0 or w <= 1e-300:
+        return v, 0.0, 0.0          # m goes on away from i faster than i comes: nothing to exchange
+    vi_new, vm_new = pair_impulse(i, st, x, v, m, xm, vm, n, (1.0 + e) * vn / w, mi, mm, pn_i, pn_m, pos, state,
+                                  contacts, gconst, par, length, width)
+    for a in range(3):
+        vel[m, a] = vm_new[a]
+    keep_rolling_constraints(m, i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
+                             moving, slot, nmov, counts, events, nev)
+    return vi_new, e, translational_mass(m, gconst) * (vel[m, 0] - vm[0])
+
+
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit_uncounted
 def stands(j, state, traj, traj_i, stamp):
@@ -1805,22 +1888,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             if stamp >= 0 and not has_path(m, traj_i, stamp):
                 counts[C_SEPARATING_IDLE] += 1      # m sits the sub-step out (substep_rates="two_rate")
             return False
-        j_imp = (vn + v_sep) / w
-        vi_new = add_scaled(v, j_imp / mi, pn_i)
-        vm_new = add_scaled(vm, -j_imp / mm, pn_m)
-        if par[P_MU_IMPACT] > 0.0:
-            # Coulomb friction: equal and opposite along the contact's slip, on the allowed motions
-            u_t = tangential_part(sub(vi_new, vm_new), n)
-            slip = norm(u_t)
-            if slip > 0.0:
-                t_hat = scale(1.0 / slip, u_t)
-                pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
-                pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
-                w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT] + dot(pt_m, t_hat) / mm + \
-                    1.0 / gconst[m, G_INERT]
-                j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
-                vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
-                vm_new = add_scaled(vm_new, j_t / mm, pt_m)
+        vi_new, vm_new = pair_impulse(i, st, x, v, m, xm, vm, n, (vn + v_sep) / w, mi, mm, pn_i, pn_m, pos,
+                                      state, contacts, gconst, par, length, width)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         # (momentum the pair loses through the supports: the impulse acts on the motions they allow)
         fdiag[F_MB_PAIRS] += (translational_mass(i, gconst) * (vi_new[0] - v[0])
@@ -1855,41 +1924,34 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # rolling grains keep their constraints: drop velocity into their supports
         for g in (i, m):
             sg = state[g]
-            if sg == ROLL1 or sg == ROLL2:
-                xg = (pos[g, 0], pos[g, 1], pos[g, 2])
-                vg = (vel[g, 0], vel[g, 1], vel[g, 2])
-                mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
-                k = 0
-                for c in (contacts[g, 0], contacts[g, 1]):
-                    if c >= 0:
-                        ids[k] = c
-                        k += 1
-                vg = project_out_of_contacts(vg, xg, ids, k, pos, length, width)
-                new = choose_moving_motion(g, xg, vg, ids, k, mg, pos, gconst, state, contacts, vel, supports,
-                                           par, length, width, h)
-                if new != sg:
-                    log_event(events, nev, counts, t, g, sg, new, xg, i if g == m else m)
-                if new == REST:
-                    set_moving(g, False, moving, slot, nmov)
-                    if g == m:
-                        stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
-                                    levels, z0, head, nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
+            if keep_rolling_constraints(g, m if g == i else i, t, h, pos, vel, state, contacts, supports, gconst, par,
+                                        length, width, ids, moving, slot, nmov, counts, events, nev) == REST \
+                    and sg != REST and g == m:
+                stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
+                            levels, z0, head, nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
         if on_path(m, state, traj_i, stamp):
             start_path(m, m_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
     vx_in = v[0]
+    exchanged = m_holds and par[P_HOLD_EXCHANGE] > 0.0
+    gain_m = 0.0
+    if exchanged:
+        v, e, gain_m = pass_to_holding_partner(i, m, st, x, v, ca, cb, t, h, pos, vel, state, contacts, supports,
+                                               gconst, par, length, width, moving, slot, nmov, counts, events, nev,
+                                               ids)
     n = unit(sub(x, path_centre(m, x, t_left, pos, traj, traj_i, stamp, gconst, par, length, width)))
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
-    e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
+    if not exchanged:
+        e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
     if m_holds:
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
-    if e > 0.0:
+    if e > 0.0 and not exchanged:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
-    if par[P_MU_IMPACT] > 0.0 and (e > 0.0 or m_holds):
+    if par[P_MU_IMPACT] > 0.0 and (e > 0.0 or m_holds) and not exchanged:
         # friction at a rebound, and at every meeting of a (holding) moving grain
         m_t = translational_mass(i, gconst)
         u_t = tangential_part(v, n)
@@ -1912,11 +1974,11 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         for s in range(k):
             if ids[s] == j:
                 dup = True
-        if not dup and (e == 0.0 or j != m):
+        if not dup and (e == 0.0 or exchanged or j != m):
             ids[k2] = j
             k2 += 1
     k = k2
-    if m_holds and e == 0.0 and k < ids.shape[0]:
+    if m_holds and (e == 0.0 or exchanged) and k < ids.shape[0]:
         # the holding partner stands for the rest of the sub-step: like a stationary
         # grain it may carry the grain from now on (PHYSICS.md §2: the grains a moving
         # grain touches are treated as stationary during that contact)
@@ -1931,8 +1993,9 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         counts[C_STICK_STATIONARY] += 1
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
                                width, h)
-    # momentum the grain leaves with the grain it met (a holding partner gains none of it: §2's rule)
-    fdiag[F_MB_HOLDING if m_holds else F_MB_STATIONARY] += translational_mass(i, gconst) * (vel[i, 0] - vx_in)
+    # momentum the grain leaves with the grain it met (a holding partner gains none of it by §2's rule, its share of
+    # the pair's impulse with holding_partners="exchange")
+    fdiag[F_MB_HOLDING if m_holds else F_MB_STATIONARY] += translational_mass(i, gconst) * (vel[i, 0] - vx_in) + gain_m
     if new == HELD:
         return False        # it stands, against the holding partner, for the rest of the sub-step
     log_event(events, nev, counts, t, i, st, new, x, m)

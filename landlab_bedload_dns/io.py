@@ -99,7 +99,8 @@ CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # 5 (2026-12-18): and again (the isolated-grain switch, which 4 missed, and the flow's loss to the moving
 # grains), and a Patch keeps the moving grains' drag; a loaded Patch's tables are also checked against
 # the layout the kernels read
-CHECKPOINT_VERSION = 5
+# 6 (2026-12-18): the parameter table grew (holding_partners)
+CHECKPOINT_VERSION = 6
 
 
 def _checkpoint_classes():

@@ -29,6 +29,7 @@ DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
 MOVING_CONTACTS = {"wait": 0, "paths": 1}
 SUBSTEP_RATES = {"shared": 0, "two_rate": 1}
+HOLDING_PARTNERS = {"stationary": 0, "exchange": 1}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
@@ -58,7 +59,9 @@ P_FB_DZ = 44
 # (the Patch sets it from datum_offset D50) the mean crest's height above the datum: the drag below it is the
 # bed's own roughness, which the log law already stands for
 P_FB_FLOOR = 45
-N_PARAMS = 46
+# holding_partners: a grain meeting a moving grain that holds still exchanges momentum with it (1) or not (0)
+P_HOLD_EXCHANGE = 46
+N_PARAMS = 47
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,6 +177,16 @@ class PhysicsOptions:
         standard errors, as close as a mere change of summation order
         comes), halving the step moves it by 0.7 standard errors
         (docs/validation.md, 1e).
+    holding_partners : {"stationary", "exchange"}
+        How a grain meets a moving grain that holds still for the rest of
+        the sub-step (``moving_contacts="paths"``).  ``"stationary"``
+        (default): as a stationary grain, so it loses its normal velocity
+        and the partner gains none of it (PHYSICS.md §2).  ``"exchange"``: the
+        pair exchanges the impulse of two moving grains, the partner with the
+        velocity it goes on with, each on the motions its state allows; the
+        partner takes its share into the next sub-step, and the grain, if it
+        does not rebound, waits beside it (momentum passes on through a
+        cluster of moving grains instead of going to the bed).
     """
 
     rho_s: float = 2650.0
@@ -211,6 +224,7 @@ class PhysicsOptions:
     max_substeps: int = 10000
     moving_contacts: str = "paths"
     substep_rates: str = "two_rate"
+    holding_partners: str = "stationary"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
@@ -259,6 +273,7 @@ class PhysicsOptions:
             raise ValueError(f"max_substeps must be a positive whole number, got {self.max_substeps!r}")
         one_of("moving_contacts", self.moving_contacts, MOVING_CONTACTS)
         one_of("substep_rates", self.substep_rates, SUBSTEP_RATES)
+        one_of("holding_partners", self.holding_partners, HOLDING_PARTNERS)
 
     @property
     def gravity(self):
@@ -307,4 +322,5 @@ class PhysicsOptions:
         a[P_NEIGHBOUR_LISTS] = 1.0
         a[P_ISOLATED] = 1.0
         a[P_FEEDBACK] = 1.0 if self.fluid_feedback else 0.0
+        a[P_HOLD_EXCHANGE] = HOLDING_PARTNERS[self.holding_partners]
         return a
