@@ -72,13 +72,14 @@ def main(argv=None):
     cost_rest = max(w_rest - w_empty, 0.0) / (n_rest * n_rest_steps)
     rows.append(("resting, unchanged forcing (deposited bed, exposed and buried)", n_rest, w_rest,
                  f"{cost_rest * 1e9:.3g} ns per grain-step", cost_rest / per_step))
-    fresh = Patch(bed, dt=1e-3)
-    w_test, res_t = time_run(fresh, 1e-3)
+    # the first step of a fresh patch tests every resting grain; the kernel's own clock (profile=True, under 1 %
+    # of the run) times that phase: a difference of two one-step wall times would be lost in the noise of the
+    # result's statistics
+    res_t = Patch(bed, dt=1e-3).run(duration=1e-3, profile=True)
     tests = res_t.diagnostics["rest_retests"]
-    # the same one-step run with nothing to re-test: what the result's statistics cost
-    w_base, _ = time_run(fresh, 1e-3)
-    cost_test = max(w_test - w_base, 0.0) / tests
-    rows.append(("REST re-test when forcing changes (one step, every resting grain)", tests, w_test - w_base,
+    w_test = res_t.costs["rest_tests"]
+    cost_test = w_test / tests
+    rows.append(("REST re-test when forcing changes (one step, every resting grain)", tests, w_test,
                  f"{cost_test * 1e9:.3g} ns per test", cost_test / per_step))
     print("| grains | count | wall (s) | rate | cost / moving grain-step |")
     print("|---|---|---|---|---|")

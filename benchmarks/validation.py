@@ -31,7 +31,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
           "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
-          "critical_stokes", "holding_partners"]
+          "critical_stokes"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -42,7 +42,7 @@ def run_one(args, shields, amplitude, turbulence):
                 shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts,
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
                 substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
-                critical_stokes=args.critical_stokes, holding_partners=args.holding_partners)
+                critical_stokes=args.critical_stokes)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -68,8 +68,7 @@ def run_one(args, shields, amplitude, turbulence):
             "moving_contacts": args.moving_contacts, "waited_substeps": res.diagnostics["waited_substeps"],
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
-            "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
-            "holding_partners": args.holding_partners}
+            "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes}
 
 
 def main(argv=None):
@@ -105,8 +104,6 @@ def main(argv=None):
                    help="PhysicsOptions.fluid_feedback: the flow loses the momentum the moving grains take")
     p.add_argument("--critical-stokes", type=float, default=PhysicsOptions.critical_stokes,
                    help="PhysicsOptions.critical_stokes: no rebound at or below it (105, the paper's)")
-    p.add_argument("--holding-partners", default=PhysicsOptions.holding_partners, choices=["stationary", "exchange"],
-                   help="PhysicsOptions.holding_partners: how a grain meets a moving grain holding still")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")
