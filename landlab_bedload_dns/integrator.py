@@ -87,7 +87,6 @@ from .options import (
     P_GX,
     P_GY,
     P_GZ,
-    P_HOLD_EXCHANGE,
     P_INV_UC,
     P_ISOLATED,
     P_MAX_SUBSTEPS,
@@ -104,6 +103,7 @@ from .options import (
     P_RHO_S,
     P_S0,
     P_SHELTER,
+    P_SPIN,
     P_ST_C,
     P_SUBSTEP,
     P_USTAR,
@@ -128,7 +128,10 @@ G_FC_EPOCH = G_SHEL + 3 * SHELTER_TERMS
 G_FC_KEY = G_FC_EPOCH + 1
 _FC_KEYS = 9
 G_FC_F = G_FC_KEY + _FC_KEYS
-N_GCONST = G_FC_F + 3
+# the spin (rad/s) a free grain flies with (track_spin): set when it leaves its supports, read when it gains
+# them; a rolling grain's spin follows from its velocity (:func:`rolling_spin`)
+G_SPIN = G_FC_F + 3
+N_GCONST = G_SPIN + 3
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
@@ -1278,8 +1281,78 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     contacts[i, 1] = -1
     for a in range(3):
         vel[i, a] = 0.0
+        gconst[i, G_SPIN + a] = 0.0
     for s in range(MAX_SUPPORTS):
         supports[i, s] = ids[s] if s < k else -1
+
+
+# ------------------------------------------------------------------ spin (track_spin)
+@njit_uncounted
+def _groove_spin_axis(x, c1, c2):
+    """For rolling in the groove of supports at ``c1``, ``c2``: the unit tangent ``t`` of the centre's circle (as
+    :func:`allowed_motion` takes it, up to sign), the unit axis ``e`` of the spin that rolls the grain along ``t``
+    without slip at both contacts (``e x n_k = cos(gamma/2) t``), and ``cos(gamma/2)``."""
+    n1 = unit(sub(x, c1))
+    n2 = unit(sub(x, c2))
+    e = unit(sub(n1, n2))
+    t = unit(cross(e, n1))
+    return t, e, math.sqrt(max(0.5 * (1.0 + dot(n1, n2)), 1e-30))
+
+
+@njit_uncounted
+def rolling_spin(i, st, x, v, ca, cb, pos, gconst, length, width):
+    """Spin (rad/s) of grain ``i`` in state ``st`` at ``x``, ``v``: rolling without slip on its contacts
+    (ROLL1: ``n x v / r``; ROLL2: ``(v . t) / (r cos(gamma/2)) e``), the kept one if free, none at rest."""
+    r = gconst[i, G_R]
+    if st == ROLL1:
+        return scale(1.0 / r, cross(unit(sub(x, image_near(ca, x, pos, length, width))), v))
+    if st == ROLL2:
+        t, e, ch = _groove_spin_axis(x, image_near(ca, x, pos, length, width), image_near(cb, x, pos, length, width))
+        return scale(dot(v, t) / (r * ch), e)
+    if st == FREE:
+        return (gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2])
+    return (0.0, 0.0, 0.0)
+
+
+@njit_uncounted
+def note_spin(i, st, x, v, ca, cb, pos, gconst, par, length, width):
+    """Keep the spin grain ``i`` has in state ``st`` at ``x``, ``v``, before an event changes its motion
+    (``track_spin``; a free grain keeps what it has)."""
+    if par[P_SPIN] > 0.0 and (st == ROLL1 or st == ROLL2):
+        w = rolling_spin(i, st, x, v, ca, cb, pos, gconst, length, width)
+        gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2] = w
+
+
+@njit_uncounted
+def set_spin(i, w, gconst):
+    gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2] = w
+
+
+@njit_uncounted
+def spun_velocity(i, st, x, v, ca, cb, pos, gconst, length, width):
+    """Velocity of grain ``i`` once it rolls without slip in state ``st`` (ROLL1 on ``ca``, ROLL2 in the groove
+    of ``ca``, ``cb``), from its velocity ``v`` (already along the motion the state allows) and the spin kept
+    (``gconst[i, G_SPIN]``).
+
+    The contact impulses act at the contact points, so the angular momentum
+    about the contact point (ROLL1) or the line through both (ROLL2) is kept:
+    ROLL1 ``v' = (m v + (I / r) w x n) / (m + I / r**2)``; ROLL2 ``V' = (m v . t
+    + (I / d) w . e) / (m + I / d**2)``, ``d = r cos(gamma/2)`` the distance
+    of the centre from the line (:func:`rolling_spin` for ``n``, ``t``,
+    ``e``); ``m`` the translational inertia.  Without spin these are the
+    inertia ratios of :func:`effective_mass`.
+    """
+    r = gconst[i, G_R]
+    m = translational_mass(i, gconst)
+    i_r2 = gconst[i, G_INERT]              # I / r**2
+    w = (gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2])
+    if st == ROLL1:
+        n = unit(sub(x, image_near(ca, x, pos, length, width)))
+        return scale(1.0 / (m + i_r2), add_scaled(scale(m, v), i_r2 * r, cross(w, n)))
+    t, e, ch = _groove_spin_axis(x, image_near(ca, x, pos, length, width), image_near(cb, x, pos, length, width))
+    d = r * ch
+    speed = (m * dot(v, t) + i_r2 * r * r / d * dot(w, e)) / (m + i_r2 / (ch * ch))
+    return scale(speed, t)
 
 
 # ------------------------------------------------------------------ state choice
@@ -1378,6 +1451,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, nk, f, forces)
         new_v = (0.0, 0.0, 0.0)
+        set_spin(i, (0.0, 0.0, 0.0), gconst)     # it stops, or starts again from rest
         if (st == REST or st < 0) and n_stat_kept < nk:
             # held by grains that stand only for the rest of the sub-step
             for ax in range(3):
@@ -1433,9 +1507,13 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
     if new_state != REST:
         for s in range(MAX_SUPPORTS):
             supports[i, s] = -1
-        m_after = effective_mass(i, new_state, x, ca, cb, pos, gconst, par, length, width)
-        if m_after > m_before:
-            new_v = scale(m_before / m_after, new_v)
+        if par[P_SPIN] > 0.0 and par[P_MODE] == 0 and (new_state == ROLL1 or new_state == ROLL2):
+            # the spin it comes with (kept by note_spin, zero from rest) and the contact impulses at the contacts
+            new_v = spun_velocity(i, new_state, x, new_v, ca, cb, pos, gconst, length, width)
+        else:
+            m_after = effective_mass(i, new_state, x, ca, cb, pos, gconst, par, length, width)
+            if m_after > m_before:
+                new_v = scale(m_before / m_after, new_v)
     state[i] = new_state
     contacts[i, 0] = ca
     contacts[i, 1] = cb
@@ -1557,88 +1635,6 @@ def friction_impulse(slip, w_slip, mu, j_normal):
     return min(slip / w_slip, mu * j_normal)
 
 
-@njit_uncounted
-def pair_impulse(i, st, x, v, m, xm, vm, n, j_imp, mi, mm, pn_i, pn_m, pos, state, contacts, gconst, par, length,
-                 width):
-    """Velocities of grains ``i`` and ``m`` after the normal impulse ``j_imp`` along ``n`` (towards ``i``).
-
-    ``mi``, ``mm``, ``pn_i``, ``pn_m``: :func:`pair_response`.  With
-    ``impact_friction``, a Coulomb impulse equal and opposite along the
-    contact's slip, on the motions each grain allows, as well.
-    """
-    vi_new = add_scaled(v, j_imp / mi, pn_i)
-    vm_new = add_scaled(vm, -j_imp / mm, pn_m)
-    if par[P_MU_IMPACT] > 0.0:
-        u_t = tangential_part(sub(vi_new, vm_new), n)
-        slip = norm(u_t)
-        if slip > 0.0:
-            t_hat = scale(1.0 / slip, u_t)
-            pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
-            pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
-            w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT] + dot(pt_m, t_hat) / mm + \
-                1.0 / gconst[m, G_INERT]
-            j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
-            vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
-            vm_new = add_scaled(vm_new, j_t / mm, pt_m)
-    return vi_new, vm_new
-
-
-@njit_uncounted
-def keep_rolling_constraints(g, other, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
-                             moving, slot, nmov, counts, events, nev):
-    """After an impulse, rolling grain ``g`` keeps its supports: its velocity into them is dropped and its motion
-    chosen again (:func:`choose_moving_motion`; ``other``: the grain met, for the event log).  Returns its state."""
-    sg = state[g]
-    if sg != ROLL1 and sg != ROLL2:
-        return sg
-    xg = (pos[g, 0], pos[g, 1], pos[g, 2])
-    vg = (vel[g, 0], vel[g, 1], vel[g, 2])
-    mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
-    k = 0
-    for c in (contacts[g, 0], contacts[g, 1]):
-        if c >= 0:
-            ids[k] = c
-            k += 1
-    vg = project_out_of_contacts(vg, xg, ids, k, pos, length, width)
-    new = choose_moving_motion(g, xg, vg, ids, k, mg, pos, gconst, state, contacts, vel, supports, par, length,
-                               width, h)
-    if new != sg:
-        log_event(events, nev, counts, t, g, sg, new, xg, other)
-    if new == REST:
-        set_moving(g, False, moving, slot, nmov)
-    return new
-
-
-@njit_uncounted
-def pass_to_holding_partner(i, m, st, x, v, ca, cb, t, h, pos, vel, state, contacts, supports, gconst, par, length,
-                            width, moving, slot, nmov, counts, events, nev, ids):
-    """Grain ``i`` meets moving grain ``m``, which holds still for the rest of the sub-step
-    (``holding_partners="exchange"``): the impulse two moving grains would exchange.
-
-    ``m`` takes part with the velocity it goes on with (``vel[m]``) where it
-    stands, and each grain on the motions its state allows (:func:`pair_response`):
-    ``m``'s share goes into its velocity for the next sub-step.  Returns
-    ``i``'s velocity after it, the restitution and the streamwise momentum
-    ``m`` gained; what ``i`` is left with towards ``m``, standing, is then
-    taken by ``m`` as by a stationary grain (:func:`resolve_impact`).
-    """
-    xm = (pos[m, 0], pos[m, 1], pos[m, 2])
-    vm = (vel[m, 0], vel[m, 1], vel[m, 2])
-    n = unit(sub(x, image_near(m, x, pos, length, width)))
-    vn = -dot(sub(v, vm), n)
-    mi, mm, pn_i, pn_m, w, e = pair_response(i, st, x, ca, cb, m, state[m], xm, n, vn, pos, contacts, gconst, par,
-                                             length, width)
-    if vn <= 0.0 or w <= 1e-300:
-        return v, 0.0, 0.0          # m goes on away from i faster than i comes: nothing to exchange
-    vi_new, vm_new = pair_impulse(i, st, x, v, m, xm, vm, n, (1.0 + e) * vn / w, mi, mm, pn_i, pn_m, pos, state,
-                                  contacts, gconst, par, length, width)
-    for a in range(3):
-        vel[m, a] = vm_new[a]
-    keep_rolling_constraints(m, i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids,
-                             moving, slot, nmov, counts, events, nev)
-    return vi_new, e, translational_mass(m, gconst) * (vel[m, 0] - vm[0])
-
-
 # ------------------------------------------------------------------ one grain, one sub-step
 @njit_uncounted
 def stands(j, state, traj, traj_i, stamp):
@@ -1680,6 +1676,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
     x = (pos[i, 0], pos[i, 1], pos[i, 2])
     v = (vel[i, 0], vel[i, 1], vel[i, 2])
     m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+    note_spin(i, st, x, v, ca, cb, pos, gconst, par, length, width)
     k = 0
     for j in (ca, cb):
         if j >= 0 and stands(j, state, traj, traj_i, stamp):
@@ -1779,6 +1776,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
         v = vl
         m0 = effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width)
+        note_spin(i, st, x, v, ca, cb, pos, gconst, par, length, width)
         if code == _FLOOR:
             state[i] = FIXED
             contacts[i, 0] = -1
@@ -1805,6 +1803,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             # touches and starts again from rest, if the REST test lets it; a second
             # stall in one sub-step means it is jammed, and it rests
             fdiag[F_MB_STALLS] -= translational_mass(i, gconst) * v[0]      # it starts again from rest, or rests
+            set_spin(i, (0.0, 0.0, 0.0), gconst)
             k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
             if stalls > 1:
                 come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par)
@@ -1888,8 +1887,22 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             if stamp >= 0 and not has_path(m, traj_i, stamp):
                 counts[C_SEPARATING_IDLE] += 1      # m sits the sub-step out (substep_rates="two_rate")
             return False
-        vi_new, vm_new = pair_impulse(i, st, x, v, m, xm, vm, n, (vn + v_sep) / w, mi, mm, pn_i, pn_m, pos,
-                                      state, contacts, gconst, par, length, width)
+        j_imp = (vn + v_sep) / w
+        vi_new = add_scaled(v, j_imp / mi, pn_i)
+        vm_new = add_scaled(vm, -j_imp / mm, pn_m)
+        if par[P_MU_IMPACT] > 0.0:
+            # Coulomb friction: equal and opposite along the contact's slip, on the allowed motions
+            u_t = tangential_part(sub(vi_new, vm_new), n)
+            slip = norm(u_t)
+            if slip > 0.0:
+                t_hat = scale(1.0 / slip, u_t)
+                pt_i = allowed_motion(i, st, x, t_hat, pos, contacts, gconst, length, width)
+                pt_m = allowed_motion(m, state[m], xm, t_hat, pos, contacts, gconst, length, width)
+                w_t = dot(pt_i, t_hat) / mi + 1.0 / gconst[i, G_INERT] + dot(pt_m, t_hat) / mm + \
+                    1.0 / gconst[m, G_INERT]
+                j_t = friction_impulse(slip, w_t, par[P_MU_IMPACT], j_imp)
+                vi_new = add_scaled(vi_new, -j_t / mi, pt_i)
+                vm_new = add_scaled(vm_new, j_t / mm, pt_m)
         counts[C_REBOUND_MOVING if e > 0.0 else C_STICK_MOVING] += 1
         # (momentum the pair loses through the supports: the impulse acts on the motions they allow)
         fdiag[F_MB_PAIRS] += (translational_mass(i, gconst) * (vi_new[0] - v[0])
@@ -1924,34 +1937,43 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # rolling grains keep their constraints: drop velocity into their supports
         for g in (i, m):
             sg = state[g]
-            if keep_rolling_constraints(g, m if g == i else i, t, h, pos, vel, state, contacts, supports, gconst, par,
-                                        length, width, ids, moving, slot, nmov, counts, events, nev) == REST \
-                    and sg != REST and g == m:
-                stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
-                            levels, z0, head, nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
+            if sg == ROLL1 or sg == ROLL2:
+                xg = (pos[g, 0], pos[g, 1], pos[g, 2])
+                vg = (vel[g, 0], vel[g, 1], vel[g, 2])
+                mg = effective_mass(g, sg, xg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
+                # the impulse acts on the rolling motion (its inertia includes the spin): the spin follows it
+                note_spin(g, sg, xg, vg, contacts[g, 0], contacts[g, 1], pos, gconst, par, length, width)
+                k = 0
+                for c in (contacts[g, 0], contacts[g, 1]):
+                    if c >= 0:
+                        ids[k] = c
+                        k += 1
+                vg = project_out_of_contacts(vg, xg, ids, k, pos, length, width)
+                new = choose_moving_motion(g, xg, vg, ids, k, mg, pos, gconst, state, contacts, vel, supports,
+                                           par, length, width, h)
+                if new != sg:
+                    log_event(events, nev, counts, t, g, sg, new, xg, i if g == m else m)
+                if new == REST:
+                    set_moving(g, False, moving, slot, nmov)
+                    if g == m:
+                        stand_still(m, m_left, margin, cand, pos, vel, state, contacts, gconst, par, length, width,
+                                    levels, z0, head, nxt, gclass, nbl, nbf, traj, traj_i, stamp, queue, qinfo, counts)
         if on_path(m, state, traj_i, stamp):
             start_path(m, m_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
         return True
     vx_in = v[0]
-    exchanged = m_holds and par[P_HOLD_EXCHANGE] > 0.0
-    gain_m = 0.0
-    if exchanged:
-        v, e, gain_m = pass_to_holding_partner(i, m, st, x, v, ca, cb, t, h, pos, vel, state, contacts, supports,
-                                               gconst, par, length, width, moving, slot, nmov, counts, events, nev,
-                                               ids)
     n = unit(sub(x, path_centre(m, x, t_left, pos, traj, traj_i, stamp, gconst, par, length, width)))
     vn = -dot(v, n)
     if vn < 0.0:
         vn = 0.0
-    if not exchanged:
-        e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
+    e = restitution(stokes_number(vn, 2.0 * gconst[i, G_R], par), par)
     if m_holds:
         traj_i[i, TI_TOUCHED] = stamp
         traj_i[m, TI_TOUCHED] = stamp
-    if e > 0.0 and not exchanged:
+    if e > 0.0:
         # rebound off m; other contacts met at the same time are inelastic
         v = add_scaled(v, (1.0 + e) * vn, n)
-    if par[P_MU_IMPACT] > 0.0 and (e > 0.0 or m_holds) and not exchanged:
+    if par[P_MU_IMPACT] > 0.0 and (e > 0.0 or m_holds):
         # friction at a rebound, and at every meeting of a (holding) moving grain
         m_t = translational_mass(i, gconst)
         u_t = tangential_part(v, n)
@@ -1974,11 +1996,11 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         for s in range(k):
             if ids[s] == j:
                 dup = True
-        if not dup and (e == 0.0 or exchanged or j != m):
+        if not dup and (e == 0.0 or j != m):
             ids[k2] = j
             k2 += 1
     k = k2
-    if m_holds and (e == 0.0 or exchanged) and k < ids.shape[0]:
+    if m_holds and e == 0.0 and k < ids.shape[0]:
         # the holding partner stands for the rest of the sub-step: like a stationary
         # grain it may carry the grain from now on (PHYSICS.md §2: the grains a moving
         # grain touches are treated as stationary during that contact)
@@ -1993,9 +2015,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         counts[C_STICK_STATIONARY] += 1
     new = choose_moving_motion(i, x, v, ids, k, m0, pos, gconst, state, contacts, vel, supports, par, length,
                                width, h)
-    # momentum the grain leaves with the grain it met (a holding partner gains none of it by §2's rule, its share of
-    # the pair's impulse with holding_partners="exchange")
-    fdiag[F_MB_HOLDING if m_holds else F_MB_STATIONARY] += translational_mass(i, gconst) * (vel[i, 0] - vx_in) + gain_m
+    # momentum the grain leaves with the grain it met (a holding partner gains none of it: §2's rule)
+    fdiag[F_MB_HOLDING if m_holds else F_MB_STATIONARY] += translational_mass(i, gconst) * (vel[i, 0] - vx_in)
     if new == HELD:
         return False        # it stands, against the holding partner, for the rest of the sub-step
     log_event(events, nev, counts, t, i, st, new, x, m)
@@ -2033,6 +2054,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         contacts[i, 1] = ids[b] if b >= 0 else -1
         for s in range(m):
             supports[i, s] = -1
+        set_spin(i, (0.0, 0.0, 0.0), gconst)
         gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
         set_moving(i, True, moving, slot, nmov)
         log_event(events, nev, counts, t, i, REST, st, x, -1)

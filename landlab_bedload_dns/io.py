@@ -99,7 +99,7 @@ CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # 5 (2026-12-18): and again (the isolated-grain switch, which 4 missed, and the flow's loss to the moving
 # grains), and a Patch keeps the moving grains' drag; a loaded Patch's tables are also checked against
 # the layout the kernels read
-# 6 (2026-12-18): the parameter table grew (holding_partners)
+# 6 (2026-12-18): the parameter table (track_spin) and the per-grain table (the spin of a free grain) grew
 CHECKPOINT_VERSION = 6
 
 

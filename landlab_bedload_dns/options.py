@@ -29,7 +29,6 @@ DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
 MOVING_CONTACTS = {"wait": 0, "paths": 1}
 SUBSTEP_RATES = {"shared": 0, "two_rate": 1}
-HOLDING_PARTNERS = {"stationary": 0, "exchange": 1}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
@@ -59,8 +58,8 @@ P_FB_DZ = 44
 # (the Patch sets it from datum_offset D50) the mean crest's height above the datum: the drag below it is the
 # bed's own roughness, which the log law already stands for
 P_FB_FLOOR = 45
-# holding_partners: a grain meeting a moving grain that holds still exchanges momentum with it (1) or not (0)
-P_HOLD_EXCHANGE = 46
+# track_spin: free grains keep the spin they leave their supports with
+P_SPIN = 46
 N_PARAMS = 47
 
 
@@ -135,6 +134,15 @@ class PhysicsOptions:
     restitution_dry, restitution_constant : float
     critical_stokes : float
         ``St_c``: no rebound at or below it.
+    track_spin : bool
+        Free grains keep the spin they leave their supports with, and a grain
+        that gains supports rolls on with the angular momentum about its
+        contact point (one support) or the line through its two contact
+        points (a groove) kept: ``v' = (m v + (I / r) w x n) / (m + I / r**2)``
+        (PHYSICS.md §4 leaves the spin of a free grain open) [option, off:
+        every free grain lands without spin, and entering a state of larger
+        inertia keeps ``inertia * speed``].  Roll mode only; not with
+        ``impact_friction``.
     impact_friction : float
         Coulomb coefficient ``mu`` of the tangential impulse at an impact (a
         rebound off a stationary grain, or any impact between moving grains):
@@ -177,16 +185,6 @@ class PhysicsOptions:
         standard errors, as close as a mere change of summation order
         comes), halving the step moves it by 0.7 standard errors
         (docs/validation.md, 1e).
-    holding_partners : {"stationary", "exchange"}
-        How a grain meets a moving grain that holds still for the rest of
-        the sub-step (``moving_contacts="paths"``).  ``"stationary"``
-        (default): as a stationary grain, so it loses its normal velocity
-        and the partner gains none of it (PHYSICS.md §2).  ``"exchange"``: the
-        pair exchanges the impulse of two moving grains, the partner with the
-        velocity it goes on with, each on the motions its state allows; the
-        partner takes its share into the next sub-step, and the grain, if it
-        does not rebound, waits beside it (momentum passes on through a
-        cluster of moving grains instead of going to the bed).
     """
 
     rho_s: float = 2650.0
@@ -219,12 +217,12 @@ class PhysicsOptions:
     restitution_dry: float = 0.8
     restitution_constant: float = 0.5
     critical_stokes: float = 105.0
+    track_spin: bool = False
     impact_friction: float = 0.0
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
     substep_rates: str = "two_rate"
-    holding_partners: str = "stationary"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
@@ -238,7 +236,7 @@ class PhysicsOptions:
             raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
         one_of("mode", self.mode, MODES)
         non_negative("added_mass_coefficient", self.added_mass_coefficient)
-        for name in ("drag", "lift", "shelter", "fluid_acceleration", "fluid_feedback"):
+        for name in ("drag", "lift", "shelter", "fluid_acceleration", "fluid_feedback", "track_spin"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         one_of("drag_law", self.drag_law, DRAG_LAWS)
@@ -266,6 +264,9 @@ class PhysicsOptions:
                 raise ValueError(f"{name} must lie in [0, 1], got {e!r}")
         non_negative("critical_stokes", self.critical_stokes)
         non_negative("impact_friction", self.impact_friction)
+        if self.track_spin and self.impact_friction > 0.0:
+            raise ValueError(f"track_spin does not take impact_friction (the friction impulse would change the spin): "
+                             f"got impact_friction={self.impact_friction!r}")
         c = positive("substep_fraction", self.substep_fraction)
         if c > 0.5:
             raise ValueError(f"substep_fraction must be at most 0.5, got {c!r}")
@@ -273,7 +274,6 @@ class PhysicsOptions:
             raise ValueError(f"max_substeps must be a positive whole number, got {self.max_substeps!r}")
         one_of("moving_contacts", self.moving_contacts, MOVING_CONTACTS)
         one_of("substep_rates", self.substep_rates, SUBSTEP_RATES)
-        one_of("holding_partners", self.holding_partners, HOLDING_PARTNERS)
 
     @property
     def gravity(self):
@@ -322,5 +322,5 @@ class PhysicsOptions:
         a[P_NEIGHBOUR_LISTS] = 1.0
         a[P_ISOLATED] = 1.0
         a[P_FEEDBACK] = 1.0 if self.fluid_feedback else 0.0
-        a[P_HOLD_EXCHANGE] = HOLDING_PARTNERS[self.holding_partners]
+        a[P_SPIN] = 1.0 if self.track_spin else 0.0
         return a

@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns import integrator as kern
 from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
 
 RHO_S, RHO, NU, G = 2650.0, 1000.0, 1.0e-6, 9.81
@@ -60,6 +61,110 @@ def test_leaving_a_sphere_with_added_mass():
     res = Patch(bed, drag=False, dt=1e-3).run(duration=0.5)
     got = np.degrees(np.arccos(leaving_angle(res)))
     assert got == pytest.approx(np.degrees(np.arccos(2 * k / (1 + 2 * k))), abs=0.2)
+
+
+G_BUOYANT = G * (RHO_S - RHO) / RHO_S      # the weight per unit mass of a grain in water (no added mass)
+
+
+def test_free_grain_keeps_the_spin_it_leaves_a_sphere_with():
+    """``track_spin``: rolling without slip off a fixed sphere, the grain leaves at cos(theta) = 10/17 with
+    |v|**2 = g' R cos(theta) and spin n x v / r, |w| = |v| / r about +y; in flight nothing turns it."""
+    opts = dict(drag=False, added_mass_coefficient=0.0, dt=1e-4, track_spin=True)
+    first = Patch(on_top_of_sphere(1e-4), **opts).run(duration=0.5)
+    ev = first.events
+    t_leave = ev[(ev[:, 2] == ROLL1) & (ev[:, 3] == FREE)][0, 0]
+    patch = Patch(on_top_of_sphere(1e-4), **opts)
+    res = patch.run(duration=round(t_leave + 5e-3, 4))        # 5 ms into the flight
+    assert res.bed.state[1] == FREE
+    cos_theta = leaving_angle(res)
+    speed = np.sqrt(G_BUOYANT * 0.005 * cos_theta)
+    np.testing.assert_allclose(patch._gconst[1, kern.G_SPIN:kern.G_SPIN + 3], [0.0, speed / 0.0025, 0.0],
+                               rtol=0, atol=1e-4 * speed / 0.0025)
+
+
+@pytest.mark.parametrize("track_spin", [False, True])
+def test_landing_keeps_angular_momentum_about_the_contact_point(track_spin):
+    """A grain spinning at 110 rad/s about +y falls 0.3 mm onto a fixed sphere, 30 deg off its top, without
+    rebound (St = 77), then rolls off it.
+
+    Landing, the contact impulse acts at the contact point, so the angular
+    momentum about it, I w + m (r n) x v, is kept: the speed v' it rolls on
+    with follows.  Without ``track_spin`` no free grain spins (w = 0 in the
+    same balance: v' = m v_t / (m + I / r**2)).  Energy and the normal force
+    on the sphere then give where it leaves: cos(theta) = (M v'**2 / (W R) +
+    2 cos(alpha)) / (M / m + 2), M = 7/5 m.
+    """
+    d, r, big_r, alpha, h, spin = 0.005, 0.0025, 0.005, np.radians(30.0), 3e-4, 110.0
+    base = np.array([0.05, 0.05, 0.0025])
+    n = np.array([np.sin(alpha), 0.0, np.cos(alpha)])
+    start = base + big_r * n + [0.0, 0.0, h]
+    bed = GrainBed.from_arrays([base, start], [d, d], [True, False], 0.1, 0.1)
+    patch = Patch(bed, drag=False, added_mass_coefficient=0.0, dt=1e-4, track_spin=track_spin)
+    patch._gconst[1, kern.G_SPIN + 1] = spin
+    res = patch.run(duration=0.2)
+    ev = res.events
+    land = ev[(ev[:, 2] == FREE) & (ev[:, 3] == ROLL1)][0]
+    np.testing.assert_allclose(land[4:7], base + big_r * n, rtol=0, atol=1e-9)
+    v = np.array([0.0, 0.0, -np.sqrt(2.0 * G_BUOYANT * h)])
+    m, inertia = 1.0, 0.4 * r * r           # per unit mass
+    w = np.array([0.0, spin if track_spin else 0.0, 0.0])
+    t_hat = np.array([np.cos(alpha), 0.0, -np.sin(alpha)])
+    # after: v' t_hat and w' = n x v' t_hat / r; both sides' angular momentum about the contact point, along y
+    l_before = (inertia * w + m * np.cross(r * n, v))[1]
+    l_per_speed = (inertia * np.cross(n, t_hat) / r + m * np.cross(r * n, t_hat))[1]
+    v_after = l_before / l_per_speed
+    big_m = 1.4
+    cos_theta = (big_m * v_after**2 / (G_BUOYANT * big_r) + 2.0 * np.cos(alpha)) / (big_m + 2.0)
+    got = np.degrees(np.arccos(leaving_angle(res)))
+    assert got == pytest.approx(np.degrees(np.arccos(cos_theta)), abs=0.2)
+    # the spin moves the leaving point by about 9 degrees
+    cos_plain = (big_m * (v[2] * np.sin(alpha) / big_m) ** 2 / (G_BUOYANT * big_r) + 2.0 * np.cos(alpha)) / 3.4
+    assert abs(np.degrees(np.arccos(cos_plain)) - np.degrees(np.arccos(cos_theta))) > (5.0 if track_spin else -1.0)
+
+
+def test_rolling_spin_rolls_without_slip_and_a_landing_makes_no_energy():
+    """In a groove the spin ``rolling_spin`` gives turns the grain without slip at both contacts
+    (v = r w x n_k); going on in the groove, or on either support alone, with that spin changes nothing; and
+    entering the groove or rolling on one support with any spin leaves no more kinetic energy,
+    translational and rotational, than there was."""
+    d = np.array([0.005, 0.006, 0.004])
+    pos = np.array([[0.05, 0.05, 0.0025], [0.05, 0.0555, 0.003], [0.0, 0.0, 0.0]])
+    # a point touching both supports: on their groove's circle
+    c1, c2 = pos[0], pos[1]
+    r = 0.5 * d[2]
+    r1, r2 = 0.5 * (d[0] + d[2]), 0.5 * (d[1] + d[2])
+    axis = (c2 - c1) / np.linalg.norm(c2 - c1)
+    dist = np.linalg.norm(c2 - c1)
+    s1 = (dist**2 + r1**2 - r2**2) / (2 * dist)
+    xi = np.sqrt(r1**2 - s1**2)
+    radial = np.array([0.3, 0.0, 1.0])
+    radial -= (radial @ axis) * axis
+    radial /= np.linalg.norm(radial)
+    pos[2] = c1 + s1 * axis + xi * radial
+    t_hat = np.cross(axis, radial)
+    g = np.zeros((3, kern.N_GCONST))
+    mass = RHO_S * np.pi / 6 * d**3
+    g[:, kern.G_R], g[:, kern.G_MASS], g[:, kern.G_INERT] = 0.5 * d, mass, 0.4 * mass
+    x = tuple(pos[2])
+    v = tuple(0.07 * t_hat)
+    w = np.array(kern.rolling_spin(2, ROLL2, x, v, 0, 1, pos, g, 1.0, 1.0))
+    for c in (c1, c2):
+        n = (pos[2] - c) / np.linalg.norm(pos[2] - c)
+        np.testing.assert_allclose(r * np.cross(w, n), v, rtol=0, atol=1e-12)
+    g[2, kern.G_SPIN:kern.G_SPIN + 3] = w
+    for st, ca, cb in ((ROLL2, 0, 1), (ROLL1, 0, -1), (ROLL1, 1, -1)):
+        np.testing.assert_allclose(kern.spun_velocity(2, st, x, v, ca, cb, pos, g, 1.0, 1.0), v, rtol=0, atol=1e-14)
+    rng = np.random.default_rng(4)
+    m2, i2 = mass[2], 0.4 * mass[2] * r * r
+    for _ in range(20):
+        w = rng.normal(0.0, 50.0, 3)
+        g[2, kern.G_SPIN:kern.G_SPIN + 3] = w
+        u = rng.normal(0.0, 0.1) * t_hat
+        before = 0.5 * m2 * u @ u + 0.5 * i2 * w @ w
+        for st, ca, cb in ((ROLL2, 0, 1), (ROLL1, 0, -1)):
+            after_v = np.array(kern.spun_velocity(2, st, x, tuple(u), ca, cb, pos, g, 1.0, 1.0))
+            after_w = np.array(kern.rolling_spin(2, st, x, tuple(after_v), ca, cb, pos, g, 1.0, 1.0))
+            assert 0.5 * m2 * after_v @ after_v + 0.5 * i2 * after_w @ after_w <= before * (1 + 1e-12)
 
 
 def groove_scene(slope):
