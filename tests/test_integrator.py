@@ -421,6 +421,32 @@ def test_energy_never_increases_without_flow(moving_contacts, substep_rates, n_c
     assert rises.max() <= 1e-6 * scale
 
 
+def test_energy_never_increases_without_flow_with_tracked_spin():
+    """``track_spin``: the same books with the spin a free grain keeps, 1/2 I |w|**2, counted.
+
+    Landings keep the angular momentum about the contact point, so a landing
+    can turn spin into speed; with the spin counted nothing makes energy.
+    One step at a time, to read the kept spins after each.
+    """
+    bed, n_bed = cloud_over_bed(400, seed=1)
+    patch = Patch(bed, dt=5e-4, track_spin=True)
+    inertia = 0.4 * RHO_S * np.pi / 6 * patch.bed.diameters**3 * (0.5 * patch.bed.diameters) ** 2
+    e = []
+    spun = 0.0
+    for _ in range(600):
+        res = patch.run(duration=5e-4, record_every=1)
+        spin = patch._gconst[:, kern.G_SPIN:kern.G_SPIN + 3]
+        free = res.records["state"][-1] == FREE
+        e.append(kinetic_potential_energy(res, patch.bed)[-1] + 0.5 * np.sum(inertia[free] * (spin[free] ** 2).sum(1)))
+        spun = max(spun, float(np.abs(spin[free]).max(initial=0.0)))
+    e = np.array(e)
+    assert spun > 100.0        # rad/s: free grains flew with the spin they left their supports with
+    scale = np.ptp(e)
+    rises = np.diff(e)
+    print(f"largest rise {rises.max() / scale:.2e} of the energy released")
+    assert rises.max() <= 1e-6 * scale
+
+
 def test_overtaking_grain_meets_the_one_ahead_where_it_is_then():
     """Two free grains in line, the rear one faster: with ``moving_contacts="paths"`` the impact happens at
     the time and place of the analytic solution, though the grain ahead is advanced first in each sub-step.
