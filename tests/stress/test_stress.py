@@ -38,6 +38,7 @@ class Scene:
     moving_contacts: str = "paths"
     substep_rates: str = "shared"
     fluid_feedback: bool = False
+    track_spin: bool = False
     slow: bool = False
 
 
@@ -60,6 +61,10 @@ SCENES = [
           substep_rates="two_rate", fluid_feedback=True),
     Scene("A = 2, the flow losing what the moving grains take", amplitude=2.0, substep_rates="two_rate",
           fluid_feedback=True),
+    Scene("tau* = 1.0, free grains keep their spin", shields=1.0, duration=0.03, substep_rates="two_rate",
+          track_spin=True),
+    Scene("step 10x the default, free grains keep their spin", dt_factor=10.0, substep_rates="two_rate",
+          track_spin=True),
     Scene("tau* = 1.0, sigma_phi = 1.0, larger bed", shields=1.0, sigma_phi=1.0, size=(32, 16), duration=0.1,
           slow=True),
     Scene("step 10x the default at tau* = 0.5", shields=0.5, dt_factor=10.0, duration=0.3, slow=True),
@@ -70,6 +75,8 @@ SCENES = [
           duration=0.2, substep_rates="two_rate", slow=True),
     Scene("reference bed 40 x 20 D50, tau* = 0.3, the flow losing what the moving grains take", shields=0.3,
           size=(40, 20), layers=4.0, duration=0.2, substep_rates="two_rate", fluid_feedback=True, slow=True),
+    Scene("reference bed 40 x 20 D50, tau* = 0.3, free grains keep their spin", shields=0.3, size=(40, 20),
+          layers=4.0, duration=0.2, substep_rates="two_rate", track_spin=True, slow=True),
     Scene("long run: 1e5 steps at tau* = 0.03, steady", shields=0.03, turbulence=None, duration=100.0,
           slow=True),
 ]
@@ -83,7 +90,7 @@ def run_scene(scene, seed=1):
     patch = Patch(bed, shields=scene.shields, turbulence=scene.turbulence, amplitude=scene.amplitude,
                   dt=1e-3 * scene.dt_factor, seed=seed, bed_slope_angle=math.radians(scene.slope_deg),
                   moving_contacts=scene.moving_contacts, substep_rates=scene.substep_rates,
-                  fluid_feedback=scene.fluid_feedback)
+                  fluid_feedback=scene.fluid_feedback, track_spin=scene.track_spin)
     fixed_top = bed.positions[bed.fixed, 2].max()
     t0 = time.perf_counter()
     try:
