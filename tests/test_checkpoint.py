@@ -36,12 +36,13 @@ def state_of(patch):
             "par": patch._par, "fluct": patch._fluct, "time": np.array(patch.time)}
 
 
-@pytest.mark.parametrize("turbulence", ["synthetic", "record", None])
-def test_patch_run_equals_run_save_load_in_a_new_process_and_run(turbulence, tmp_path):
+@pytest.mark.parametrize("turbulence, track_spin", [("synthetic", False), ("record", False), (None, False),
+                                                    ("synthetic", True)])
+def test_patch_run_equals_run_save_load_in_a_new_process_and_run(turbulence, track_spin, tmp_path):
     if turbulence == "record":
         t = np.linspace(0.0, 1.0, 2001)
         turbulence = TurbulenceRecord(t, 1.0 + 0.3 * np.sin(40 * t) + 0.1 * np.sin(173 * t))
-    make = lambda: Patch(small_bed(), shields=0.1, turbulence=turbulence, seed=5)  # noqa: E731
+    make = lambda: Patch(small_bed(), shields=0.1, turbulence=turbulence, seed=5, track_spin=track_spin)  # noqa: E731
     whole = make()
     whole.run(duration=0.1, spinup=0.05)
     second = whole.run(duration=0.1)
@@ -63,6 +64,9 @@ def test_patch_run_equals_run_save_load_in_a_new_process_and_run(turbulence, tmp
     for key, value in state_of(whole).items():
         np.testing.assert_array_equal(out[key], value, err_msg=key)
     assert second.flux_series.std() > 0          # grains moved: the comparison is not of a still bed
+    if track_spin:                               # and free grains kept spins, which the checkpoint carries
+        from landlab_bedload_dns.integrator import G_SPIN
+        assert np.abs(whole._gconst[:, G_SPIN:G_SPIN + 3]).max() > 0
 
 
 def test_loaded_patch_keeps_every_attribute(tmp_path):
