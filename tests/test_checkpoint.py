@@ -42,7 +42,8 @@ def test_patch_run_equals_run_save_load_in_a_new_process_and_run(turbulence, tra
     if turbulence == "record":
         t = np.linspace(0.0, 1.0, 2001)
         turbulence = TurbulenceRecord(t, 1.0 + 0.3 * np.sin(40 * t) + 0.1 * np.sin(173 * t))
-    make = lambda: Patch(small_bed(), shields=0.1, turbulence=turbulence, seed=5, track_spin=track_spin)  # noqa: E731
+    make = lambda: Patch(small_bed(), shields=0.1, turbulence=turbulence, seed=5,  # noqa: E731
+                         track_spin=track_spin)
     whole = make()
     whole.run(duration=0.1, spinup=0.05)
     second = whole.run(duration=0.1)
