@@ -1281,7 +1281,7 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     contacts[i, 1] = -1
     for a in range(3):
         vel[i, a] = 0.0
-        gconst[i, G_SPIN + a] = 0.0
+    set_spin(i, (0.0, 0.0, 0.0), gconst)
     for s in range(MAX_SUPPORTS):
         supports[i, s] = ids[s] if s < k else -1
 
@@ -1319,12 +1319,12 @@ def note_spin(i, st, x, v, ca, cb, pos, gconst, par, length, width):
     """Keep the spin grain ``i`` has in state ``st`` at ``x``, ``v``, before an event changes its motion
     (``track_spin``; a free grain keeps what it has)."""
     if par[P_SPIN] > 0.0 and (st == ROLL1 or st == ROLL2):
-        w = rolling_spin(i, st, x, v, ca, cb, pos, gconst, length, width)
-        gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2] = w
+        set_spin(i, rolling_spin(i, st, x, v, ca, cb, pos, gconst, length, width), gconst)
 
 
 @njit_uncounted
 def set_spin(i, w, gconst):
+    """Keep spin ``w`` (rad/s) for grain ``i``."""
     gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2] = w
 
 

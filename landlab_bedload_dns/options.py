@@ -264,6 +264,9 @@ class PhysicsOptions:
                 raise ValueError(f"{name} must lie in [0, 1], got {e!r}")
         non_negative("critical_stokes", self.critical_stokes)
         non_negative("impact_friction", self.impact_friction)
+        if self.track_spin and self.mode != "roll":
+            raise ValueError(f"track_spin needs mode='roll' (a sliding grain has no spin to keep), got "
+                             f"mode={self.mode!r}")
         if self.track_spin and self.impact_friction > 0.0:
             raise ValueError(f"track_spin does not take impact_friction (the friction impulse would change the spin): "
                              f"got impact_friction={self.impact_friction!r}")

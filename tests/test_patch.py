@@ -67,6 +67,8 @@ def test_flux_is_the_volume_the_grains_carry(shields):
     (dict(rho_s=900.0), "rho_s"), (dict(substep_fraction=0.0), "substep_fraction"),
     (dict(shields=-0.1), "shields"), (dict(shields=float("nan")), "shields"),
     (dict(moving_contacts="soft"), "moving_contacts"),
+    (dict(track_spin=1), "track_spin"), (dict(track_spin=True, mode="slide"), "mode"),
+    (dict(track_spin=True, impact_friction=0.5), "impact_friction"),
 ])
 def test_bad_options_name_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
