@@ -1328,6 +1328,17 @@ def set_spin(i, w, gconst):
     gconst[i, G_SPIN], gconst[i, G_SPIN + 1], gconst[i, G_SPIN + 2] = w
 
 
+@njit(cache=True)
+def grain_spins(pos, vel, state, contacts, gconst, par, length, width, out):
+    """Spin (rad/s) of every grain into ``out`` (n, 3): rolling without slip on its contacts, the one it keeps
+    if free (``track_spin``; else none), none at rest, fixed, or in ``mode="slide"``."""
+    for i in range(pos.shape[0]):
+        w = (0.0, 0.0, 0.0)
+        if par[P_MODE] == 0:
+            w = rolling_spin(i, state[i], (pos[i, 0], pos[i, 1], pos[i, 2]), (vel[i, 0], vel[i, 1], vel[i, 2]),
+                             contacts[i, 0], contacts[i, 1], pos, gconst, length, width)
+        out[i, 0], out[i, 1], out[i, 2] = w
+
 @njit_uncounted
 def spun_velocity(i, st, x, v, ca, cb, pos, gconst, length, width):
     """Velocity of grain ``i`` once it rolls without slip in state ``st`` (ROLL1 on ``ca``, ROLL2 in the groove

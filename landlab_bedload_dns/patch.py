@@ -557,6 +557,34 @@ class Patch:
                            n_surface=np.mean(n_surface) if n_surface else float(surface_grains(self.bed, self._cells).sum()),
                            fluctuation=f_series, costs=spent)
 
+    def spins(self):
+        """Spin (rad/s, x y z) of every grain now, an ``(n, 3)`` array.
+
+        A rolling grain turns without slip on its contacts (``n x v / r`` on
+        one, about the groove's contact line in two); a free grain keeps the
+        spin it left its supports with when ``track_spin`` is on (otherwise
+        none); resting and fixed grains, and every grain in ``mode="slide"``,
+        have none.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from landlab_bedload_dns import GrainBed
+        >>> base, top = [0.05, 0.05, 0.0025], [0.0505, 0.05, 0.0025 + np.sqrt(0.005**2 - 0.0005**2)]
+        >>> patch = Patch(GrainBed.from_arrays([base, top], [0.005, 0.005], [True, False], 0.1, 0.1), drag=False)
+        >>> _ = patch.run(duration=0.01)           # it rolls off the sphere towards +x: spin about +y
+        >>> w = patch.spins()[1]
+        >>> bool(w[1] > 0 and abs(w[0]) < 1e-12 and abs(w[2]) < 1e-12)
+        True
+        >>> bool(np.isclose(w[1], np.linalg.norm(patch.bed.velocities[1]) / 0.0025))
+        True
+        """
+        out = np.zeros((self.bed.n_grains, 3))
+        b = self.bed
+        kern.grain_spins(b.positions, b.velocities, b.state, b.contacts, self._gconst, self._par, b.length, b.width,
+                         out)
+        return out
+
     def exposure_factors(self):
         """``(U_r / U_0)**2`` of every exposed REST grain (NaN for the others; time-mean flow)."""
         out = np.full(self.bed.n_grains, np.nan)

@@ -78,8 +78,7 @@ def test_free_grain_keeps_the_spin_it_leaves_a_sphere_with():
     assert res.bed.state[1] == FREE
     cos_theta = leaving_angle(res)
     speed = np.sqrt(G_BUOYANT * 0.005 * cos_theta)
-    np.testing.assert_allclose(patch._gconst[1, kern.G_SPIN:kern.G_SPIN + 3], [0.0, speed / 0.0025, 0.0],
-                               rtol=0, atol=1e-4 * speed / 0.0025)
+    np.testing.assert_allclose(patch.spins()[1], [0.0, speed / 0.0025, 0.0], rtol=0, atol=1e-4 * speed / 0.0025)
 
 
 @pytest.mark.parametrize("track_spin", [False, True])
@@ -435,7 +434,7 @@ def test_energy_never_increases_without_flow_with_tracked_spin():
     spun = 0.0
     for _ in range(600):
         res = patch.run(duration=5e-4, record_every=1)
-        spin = patch._gconst[:, kern.G_SPIN:kern.G_SPIN + 3]
+        spin = patch.spins()
         free = res.records["state"][-1] == FREE
         e.append(kinetic_potential_energy(res, patch.bed)[-1] + 0.5 * np.sum(inertia[free] * (spin[free] ** 2).sum(1)))
         spun = max(spun, float(np.abs(spin[free]).max(initial=0.0)))
