@@ -121,6 +121,48 @@ def test_landing_keeps_angular_momentum_about_the_contact_point(track_spin):
     assert abs(np.degrees(np.arccos(cos_plain)) - np.degrees(np.arccos(cos_theta))) > (5.0 if track_spin else -1.0)
 
 
+def test_landing_in_a_groove_keeps_angular_momentum_about_the_contact_line():
+    """``track_spin``: a grain spinning at 110 rad/s about -y falls 0.2 mm straight onto the crest of the
+    groove of two fixed spheres along y (St = 63 at each contact: no rebound), meeting both at once.
+
+    The contact impulses act at the two contact points, so the angular
+    momentum about the line through them is kept: before, I w (the fall is
+    along the line from it to the centre); after, rolling along x at V with
+    the spin that turns the grain without slip on both, I V / d + m d V (d the
+    centre's distance from the line).  At the crest gravity has no pull along
+    the groove, so the next step's velocity is V.
+    """
+    d, r, h, spin = 0.005, 0.0025, 2e-4, -110.0
+    a, b = np.array([0.05, 0.05, 0.0025]), np.array([0.05, 0.055, 0.0025])
+    crest = np.array([0.05, 0.0525, 0.0025 + np.sqrt(d**2 - (d / 2) ** 2)])
+    bed = GrainBed.from_arrays([a, b, crest + [0.0, 0.0, h]], [d, d, d], [True, True, False], 0.1, 0.1)
+    patch = Patch(bed, drag=False, added_mass_coefficient=0.0, dt=1e-5, track_spin=True)
+    patch._gconst[2, kern.G_SPIN + 1] = spin
+    res = patch.run(duration=0.012, record_every=1)
+    ev = res.events
+    land = ev[(ev[:, 1] == 2) & (ev[:, 2] == FREE)][0]
+    assert land[3] == ROLL2
+    np.testing.assert_allclose(land[4:7], crest, rtol=0, atol=1e-9)
+    after = int(np.searchsorted(res.records["time"], land[0])) + 1
+    v = res.records["velocity"][after][2]
+    m, inertia = 1.0, 0.4 * r * r            # per unit mass
+    n1, n2 = (crest - a) / d, (crest - b) / d
+    q = crest - r * 0.5 * (n1 + n2)          # the point of the contact line nearest the centre
+    dist = np.linalg.norm(crest - q)
+    axis = (n1 - n2) / np.linalg.norm(n1 - n2)
+    fall = np.array([0.0, 0.0, -np.sqrt(2.0 * G_BUOYANT * h)])
+    l_before = (inertia * np.array([0.0, spin, 0.0]) + m * np.cross(crest - q, fall)) @ axis
+    # after: v' = V x, and the spin that rolls the grain along x without slip on both contacts, as on a
+    # line the distance d below its centre: w' = (V / d) z x x
+    w_per_speed = np.cross([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]) / dist
+    l_per_speed = (inertia * w_per_speed + m * np.cross(crest - q, [1.0, 0.0, 0.0])) @ axis
+    speed = l_before / l_per_speed
+    assert abs(speed) > 0.05
+    # one step later the grain has turned a little way round the groove (|v_z| / |v| about V dt / xi)
+    assert np.linalg.norm(v) == pytest.approx(abs(speed), rel=1e-4)
+    assert v[0] == pytest.approx(speed, rel=1e-3) and abs(v[1]) < 1e-12
+
+
 def test_rolling_spin_rolls_without_slip_and_a_landing_makes_no_energy():
     """In a groove the spin ``rolling_spin`` gives turns the grain without slip at both contacts
     (v = r w x n_k); going on in the groove, or on either support alone, with that spin changes nothing; and
