@@ -116,9 +116,10 @@ def test_landing_keeps_angular_momentum_about_the_contact_point(track_spin):
     cos_theta = (big_m * v_after**2 / (G_BUOYANT * big_r) + 2.0 * np.cos(alpha)) / (big_m + 2.0)
     got = np.degrees(np.arccos(leaving_angle(res)))
     assert got == pytest.approx(np.degrees(np.arccos(cos_theta)), abs=0.2)
-    # the spin moves the leaving point by about 9 degrees
-    cos_plain = (big_m * (v[2] * np.sin(alpha) / big_m) ** 2 / (G_BUOYANT * big_r) + 2.0 * np.cos(alpha)) / 3.4
-    assert abs(np.degrees(np.arccos(cos_plain)) - np.degrees(np.arccos(cos_theta))) > (5.0 if track_spin else -1.0)
+    if track_spin:
+        # the spin moves the leaving point by about 9 degrees from a spinless landing's
+        cos_plain = (big_m * (v[2] * np.sin(alpha) / big_m) ** 2 / (G_BUOYANT * big_r) + 2.0 * np.cos(alpha)) / 3.4
+        assert abs(np.degrees(np.arccos(cos_plain)) - got) > 5.0
 
 
 def test_landing_in_a_groove_keeps_angular_momentum_about_the_contact_line():
