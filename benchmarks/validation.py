@@ -31,7 +31,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
           "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
-          "critical_stokes", "mode", "track_spin"]
+          "critical_stokes", "mode", "track_spin", "flow_update_steps"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -42,7 +42,8 @@ def run_one(args, shields, amplitude, turbulence):
                 shelter_eta=args.shelter_eta, shelter_decay=args.shelter_decay, moving_contacts=args.moving_contacts,
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
                 substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
-                critical_stokes=args.critical_stokes, mode=args.mode, track_spin=args.track_spin)
+                critical_stokes=args.critical_stokes, mode=args.mode, track_spin=args.track_spin,
+                flow_update_steps=args.flow_update_steps)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -69,7 +70,7 @@ def run_one(args, shields, amplitude, turbulence):
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
             "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
-            "mode": args.mode, "track_spin": args.track_spin}
+            "mode": args.mode, "track_spin": args.track_spin, "flow_update_steps": args.flow_update_steps}
 
 
 def main(argv=None):
@@ -109,6 +110,8 @@ def main(argv=None):
                    help="PhysicsOptions.mode: rolling without slip (the paper's) or frictionless sliding")
     p.add_argument("--track-spin", action="store_true",
                    help="PhysicsOptions.track_spin: free grains keep their spin; landings keep angular momentum")
+    p.add_argument("--flow-update-steps", type=int, default=PhysicsOptions.flow_update_steps,
+                   help="PhysicsOptions.flow_update_steps: steps between updates of the datum and the bed's sheltering")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")
