@@ -1293,10 +1293,8 @@ def _groove_spin_axis(x, c1, c2):
     :func:`allowed_motion` takes it, up to sign), the unit axis ``e`` of the spin that rolls the grain along ``t``
     without slip at both contacts (``e x n_k = cos(gamma/2) t``), and ``cos(gamma/2)``."""
     n1 = unit(sub(x, c1))
-    n2 = unit(sub(x, c2))
-    e = unit(sub(n1, n2))
-    t = unit(cross(e, n1))
-    return t, e, math.sqrt(max(0.5 * (1.0 + dot(n1, n2)), 1e-30))
+    e = unit(sub(n1, unit(sub(x, c2))))
+    return unit(cross(e, n1)), e, groove_cos_half_gamma(x, c1, c2)
 
 
 @njit_uncounted
@@ -1338,6 +1336,7 @@ def grain_spins(pos, vel, state, contacts, gconst, par, length, width, out):
             w = rolling_spin(i, state[i], (pos[i, 0], pos[i, 1], pos[i, 2]), (vel[i, 0], vel[i, 1], vel[i, 2]),
                              contacts[i, 0], contacts[i, 1], pos, gconst, length, width)
         out[i, 0], out[i, 1], out[i, 2] = w
+
 
 @njit_uncounted
 def spun_velocity(i, st, x, v, ca, cb, pos, gconst, length, width):
