@@ -31,7 +31,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
           "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
-          "critical_stokes", "mode", "track_spin", "flow_update_steps"]
+          "critical_stokes", "mode", "track_spin", "flow_update_steps", "lift_coefficient"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -43,7 +43,7 @@ def run_one(args, shields, amplitude, turbulence):
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
                 substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
                 critical_stokes=args.critical_stokes, mode=args.mode, track_spin=args.track_spin,
-                flow_update_steps=args.flow_update_steps)
+                flow_update_steps=args.flow_update_steps, lift=args.lift, lift_coefficient=args.lift_coefficient)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -70,7 +70,8 @@ def run_one(args, shields, amplitude, turbulence):
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
             "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
-            "mode": args.mode, "track_spin": args.track_spin, "flow_update_steps": args.flow_update_steps}
+            "mode": args.mode, "track_spin": args.track_spin, "flow_update_steps": args.flow_update_steps,
+            "lift_coefficient": args.lift_coefficient if args.lift else 0.0}
 
 
 def main(argv=None):
@@ -112,12 +113,22 @@ def main(argv=None):
                    help="PhysicsOptions.track_spin: free grains keep their spin; landings keep angular momentum")
     p.add_argument("--flow-update-steps", type=int, default=PhysicsOptions.flow_update_steps,
                    help="PhysicsOptions.flow_update_steps: steps between updates of the datum and the bed's sheltering")
+    p.add_argument("--lift", action="store_true",
+                   help="PhysicsOptions.lift: the lift of Wiberg & Smith (1985) on exposed grains")
+    p.add_argument("--lift-coefficient", type=float, default=PhysicsOptions.lift_coefficient,
+                   help="PhysicsOptions.lift_coefficient, C_L (with --lift)")
     p.add_argument("--out", type=pathlib.Path, default=RESULTS / "validation.csv")
     p.add_argument("--progress", action="store_true")
     p.add_argument("--netcdf", action="store_true", help="also write each run's dataset next to the CSV")
     args = p.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     new = not args.out.exists()
+    if not new:
+        with args.out.open(newline="") as fh:
+            header = next(csv.reader(fh), [])
+        if header != FIELDS:
+            raise SystemExit(f"--out {args.out}: its columns are not this script's (an older file?); "
+                             "write the rows to a new file")
     seeds = list(args.seed)
     for v, seed in itertools.product(args.values, seeds):
         args.seed = seed

@@ -46,3 +46,17 @@ def test_paired_comparison_of_validation_runs(tmp_path, capsys):
     assert math.isclose(row["pocket_shift"], 1.0 / 3.0)
     paired.main([str(tmp_path / "ref.csv"), str(tmp_path / "new.csv")])
     assert "| 0.1 | 3 |" in capsys.readouterr().out
+
+
+def test_validation_runs_refuse_a_file_of_other_columns(tmp_path):
+    """benchmarks/validation.py appends rows only to a CSV with its own columns, and says so before any run."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("validation", benchmark_dir() / "validation.py")
+    validation = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(validation)
+    old = tmp_path / "old.csv"
+    old.write_text(",".join(validation.FIELDS[:-1]) + "\n")
+    with pytest.raises(SystemExit, match="old.csv"):
+        validation.main(["shields", "--values", "0.1", "--out", str(old)])
+    assert old.read_text().count("\n") == 1         # nothing appended
