@@ -31,7 +31,8 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "entrainment_rate", "pocket_median_d50", "pocket_p16_d50", "pocket_p84_d50", "wall_s", "grain_substeps",
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
           "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
-          "critical_stokes", "mode", "track_spin", "flow_update_steps", "lift_coefficient"]
+          "critical_stokes", "mode", "track_spin", "flow_update_steps", "lift_coefficient",
+          "feedback_min_speed"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -43,7 +44,8 @@ def run_one(args, shields, amplitude, turbulence):
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
                 substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
                 critical_stokes=args.critical_stokes, mode=args.mode, track_spin=args.track_spin,
-                flow_update_steps=args.flow_update_steps, lift=args.lift, lift_coefficient=args.lift_coefficient)
+                flow_update_steps=args.flow_update_steps, lift=args.lift, lift_coefficient=args.lift_coefficient,
+                feedback_min_speed=args.feedback_min_speed)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
     t0 = time.perf_counter()
@@ -71,7 +73,8 @@ def run_one(args, shields, amplitude, turbulence):
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
             "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
             "mode": args.mode, "track_spin": args.track_spin, "flow_update_steps": args.flow_update_steps,
-            "lift_coefficient": args.lift_coefficient if args.lift else 0.0}
+            "lift_coefficient": args.lift_coefficient if args.lift else 0.0,
+            "feedback_min_speed": args.feedback_min_speed}
 
 
 def main(argv=None):
@@ -105,6 +108,8 @@ def main(argv=None):
                    help="PhysicsOptions.substep_fraction: the most a moving grain travels in a sub-step, in D_min")
     p.add_argument("--fluid-feedback", action="store_true",
                    help="PhysicsOptions.fluid_feedback: the flow loses the momentum the moving grains take")
+    p.add_argument("--feedback-min-speed", type=float, default=PhysicsOptions.feedback_min_speed,
+                   help="PhysicsOptions.feedback_min_speed: the flow loses the drag of grains at least this fast (u*)")
     p.add_argument("--critical-stokes", type=float, default=PhysicsOptions.critical_stokes,
                    help="PhysicsOptions.critical_stokes: no rebound at or below it (105, the paper's)")
     p.add_argument("--mode", default=PhysicsOptions.mode, choices=["roll", "slide"],

@@ -12,7 +12,9 @@ which is the log law ``U0`` where ``tau_f = tau`` (Bagnold 1956 and Owen 1964
 for the stress the moving layer takes; YADE's HydroForceEngine solves the same
 balance in its coupled mode).  Only grains whose centres stand above the
 mean crest count: below it the drag is the bed's roughness, which the log
-law's datum and ``z0`` already stand for.  The drag is kept in :data:`FB_BINS` bins of
+law's datum and ``z0`` already stand for.  So does the drag of grains slower
+than ``feedback_min_speed u*`` (``PhysicsOptions``): they stand, as far as the
+flow can tell, where a resting grain would.  The drag is kept in :data:`FB_BINS` bins of
 height ``dz`` above the datum (the last bin takes every grain above it); the
 kernel relaxes them toward the drag of each step and sets them against the
 stress the flow brings at that time, ``tau (1 + A f)**2``.  Each grain's flow is then

@@ -76,6 +76,7 @@ from .options import (
     P_ETA_S,
     P_FB_DZ,
     P_FB_FLOOR,
+    P_FB_MIN_SPEED,
     P_FB_TIME,
     P_FC_EPOCH,
     P_FEEDBACK,
@@ -2805,6 +2806,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
+    v_lost2 = (par[P_FB_MIN_SPEED] * par[P_USTAR]) ** 2      # the flow loses the drag of grains at least this fast
     t = step0 * dt
     for step in range(n_steps):
         p_step = _px(moving, nmov, vel, gconst, iso, False)
@@ -2990,7 +2992,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 d_i = (f_x - weight_x * gconst[i, G_VOL]) / area
                 drag_sum += d_i
                 s_i = pos[i, 2] - par[P_ZD]
-                if fed_back and s_i > par[P_FB_FLOOR]:
+                if fed_back and s_i > par[P_FB_FLOOR] and vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2 >= v_lost2:
                     step_drag[bin_of(s_i, par[P_FB_DZ])] += d_i
             v_sum += vel[i, 0]
             if vel[i, 0] > v_visible:

@@ -100,7 +100,8 @@ CHECKPOINT_FORMAT = "landlab_bedload_dns checkpoint"
 # grains), and a Patch keeps the moving grains' drag; a loaded Patch's tables are also checked against
 # the layout the kernels read
 # 6 (2026-12-18): the parameter table (track_spin) and the per-grain table (the spin of a free grain) grew
-CHECKPOINT_VERSION = 6
+# 7 (2026-12-18): the parameter table grew (feedback_min_speed)
+CHECKPOINT_VERSION = 7
 
 
 def _checkpoint_classes():

@@ -60,7 +60,9 @@ P_FB_DZ = 44
 P_FB_FLOOR = 45
 # track_spin: free grains keep the spin they leave their supports with
 P_SPIN = 46
-N_PARAMS = 47
+# fluid_feedback: the least speed, in u*, of a moving grain whose drag the flow loses
+P_FB_MIN_SPEED = 47
+N_PARAMS = 48
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +129,16 @@ class PhysicsOptions:
         ``dU/dz = sqrt(tau_f(z) / rho) / (kappa (z - z_d))``; each grain's
         flow is scaled by ``U / U0`` at its centre (with the turbulent factor).
         Without moving grains the flow is the log law to the last bit.
+    feedback_min_speed : float
+        With ``fluid_feedback``: the least speed, in ``u*``, of a moving grain
+        whose drag the flow loses [choice: 0.1, the speed below which a grain
+        does not count as moving for the grain velocity of §5]. A slower grain
+        stands, as far as the flow can tell, where a resting grain would; its
+        drag is the bed's roughness, which the log law already stands for.
+        Over six reference beds at tau* = 0.1, such grains took 32 % of the
+        drag the rule of 0 counted and carried 0.6 % of the flux
+        (docs/validation.md §1f). 0: every moving grain above the mean crest
+        (the rule before 2026-12-18).
     feedback_relaxation : float
         Relaxation time of the fluid's loss, in ``D50 / u*`` [choice: 1].
     restitution : {"stokes", "constant"}
@@ -212,6 +224,7 @@ class PhysicsOptions:
     flow_update_steps: int = 10
     uniform_flow: float = 0.0
     fluid_feedback: bool = False
+    feedback_min_speed: float = 0.1
     feedback_relaxation: float = 1.0
     restitution: str = "stokes"
     restitution_dry: float = 0.8
@@ -257,6 +270,7 @@ class PhysicsOptions:
             raise ValueError(f"flow_update_steps must be a positive whole number, got {self.flow_update_steps!r}")
         finite("uniform_flow", self.uniform_flow)
         positive("feedback_relaxation", self.feedback_relaxation)
+        non_negative("feedback_min_speed", self.feedback_min_speed)
         one_of("restitution", self.restitution, RESTITUTION_MODELS)
         for name in ("restitution_dry", "restitution_constant"):
             e = non_negative(name, getattr(self, name))
@@ -326,4 +340,5 @@ class PhysicsOptions:
         a[P_ISOLATED] = 1.0
         a[P_FEEDBACK] = 1.0 if self.fluid_feedback else 0.0
         a[P_SPIN] = 1.0 if self.track_spin else 0.0
+        a[P_FB_MIN_SPEED] = self.feedback_min_speed
         return a

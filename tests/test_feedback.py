@@ -96,11 +96,33 @@ def test_feedback_changes_nothing_while_nothing_moves():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
+def test_the_flow_loses_the_drag_of_grains_only_once_they_move_faster_than_the_least_speed():
+    """A free grain released at rest: below feedback_min_speed u* its drag stays with the bed (none kept), beyond
+    it the flow loses it; with 0 it does from the first step."""
+    bed = _one_grain_over_a_fixed_layer()
+    dt = 1e-4
+    kept = {}
+    for least in (0.0, 0.1):
+        patch = Patch(bed, shields=0.1, dt=dt, fluid_feedback=True, feedback_min_speed=least)
+        patch.run(duration=dt)
+        speed = float(np.linalg.norm(patch.bed.velocities[-1]))
+        kept[least] = patch._drag.sum()
+        assert 0.0 < speed < 0.1 * patch.shear_velocity       # (about 0.02 u* after one step)
+    assert kept[0.0] > 0.0 and kept[0.1] == 0.0
+    patch = Patch(bed, shields=0.1, dt=dt, fluid_feedback=True)
+    res = patch.run(duration=50 * dt, record_every=1)
+    speed = np.linalg.norm(np.array(res.records["velocity"])[:, -1], axis=1)
+    assert speed[-1] > 0.1 * patch.shear_velocity
+    assert patch._drag.sum() > 0.0
+
+
 def test_bad_feedback_relaxation_is_refused():
     with pytest.raises(ValueError, match="feedback_relaxation"):
         Patch(_one_grain_over_a_fixed_layer(), shields=0.1, feedback_relaxation=0.0)
     with pytest.raises(ValueError, match="fluid_feedback"):
         Patch(_one_grain_over_a_fixed_layer(), shields=0.1, fluid_feedback="yes")
+    with pytest.raises(ValueError, match="feedback_min_speed"):
+        Patch(_one_grain_over_a_fixed_layer(), shields=0.1, feedback_min_speed=-0.1)
 
 
 def test_the_component_hands_the_option_to_its_patches():
