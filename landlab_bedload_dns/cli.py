@@ -82,7 +82,7 @@ def _bed(args):
     return 0
 
 
-_SCRIPTS = {"validation", "paired"}
+_SCRIPTS = {"validation", "paired", "spinup", "drag_by_speed"}
 
 
 def benchmark_dir():
@@ -96,7 +96,8 @@ def _bench(args):
     import importlib.util
 
     folder = benchmark_dir()
-    # validation.py (a sweep) and paired.py (its comparison) take their own arguments: run them as scripts
+    # validation.py (a sweep), paired.py (its comparison), spinup.py and drag_by_speed.py (studies of the
+    # validation's runs) take their own arguments: run them as scripts
     available = (sorted(p.stem for p in folder.glob("*.py")
                         if p.stem not in _SCRIPTS and not p.stem.startswith("_")) if folder.is_dir() else [])
     if not available:

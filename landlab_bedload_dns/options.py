@@ -135,7 +135,7 @@ class PhysicsOptions:
         does not count as moving for the grain velocity of §5]. A slower grain
         stands, as far as the flow can tell, where a resting grain would; its
         drag is the bed's roughness, which the log law already stands for.
-        Over six reference beds at tau* = 0.1, such grains took 32 % of the
+        On three reference beds at tau* = 0.1, such grains took 36 % of the
         drag the rule of 0 counted and carried 0.6 % of the flux
         (docs/validation.md §1f). 0: every moving grain above the mean crest
         (the rule before 2026-12-18).

@@ -1,5 +1,6 @@
 """``bedload-dns bench --quick`` runs the benchmark scripts' quick presets, so that they cannot rot."""
 
+import numpy as np
 import pytest
 
 from landlab_bedload_dns.cli import benchmark_dir, main
@@ -60,3 +61,26 @@ def test_validation_runs_refuse_a_file_of_other_columns(tmp_path):
     with pytest.raises(SystemExit, match="old.csv"):
         validation.main(["shields", "--values", "0.1", "--out", str(old)])
     assert old.read_text().count("\n") == 1         # nothing appended
+
+
+def test_spinup_blocks_average_to_the_runs_q_star(tmp_path):
+    """benchmarks/spinup.py: the blocks of a run average to its window-mean q*, and the gust factor of steady
+    flow is 1."""
+    import csv
+    import importlib.util
+
+    from landlab_bedload_dns import GrainBed, Patch
+
+    spec = importlib.util.spec_from_file_location("spinup", benchmark_dir() / "spinup.py")
+    spinup = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(spinup)
+    out = tmp_path / "blocks.csv"
+    spinup.main(["--shields", "0.2", "--seed", "2", "--duration", "0.02", "--block", "0.01", "--out", str(out)])
+    rows = list(csv.DictReader(out.open()))
+    assert [float(r["block_start"]) for r in rows] == [0.0, 0.01]
+    bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=2)
+    res = Patch(bed, shields=0.2, turbulence="synthetic", amplitude=1.0, seed=2).run(duration=0.02)
+    assert sum(float(r["q_star"]) for r in rows) / 2 == pytest.approx(res.einstein_number, rel=1e-12)
+    steady = Patch(bed, shields=0.2, turbulence="synthetic", amplitude=0.0, seed=2)
+    _, gust = spinup.blocks(steady, 0.01, 0.005)
+    assert np.all(gust == 1.0)

@@ -1,0 +1,79 @@
+"""How long the reference bed takes to reach steady transport: q* in blocks of time from the deposited bed.
+
+Run: ``python benchmarks/spinup.py --shields 0.1 --seed 1 2 3 --duration 3 [--fluid-feedback --track-spin --ks 1]
+[--out results/spinup.csv]``.
+
+Each bed (the reference bed, synthetic turbulence A = 1, its own record) runs ``--duration`` seconds
+from the deposited bed with no spin-up; the flux is averaged in blocks of ``--block`` seconds.  Next to
+each block's q* the record's gust factor, the block mean of ``(1 + A f)**2``, tells a gust from a
+trend: over several beds the gusts average out and what is left is the bed's own spin-up.  One CSV
+row per bed and block; the printed table gives the mean over beds by block.
+"""
+
+import argparse
+import csv
+import pathlib
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+
+RESULTS = pathlib.Path(__file__).parent / "results"
+FIELDS = ["shields", "seed", "block_start", "block_end", "q_star", "gust_factor", "fluid_feedback", "track_spin",
+          "ks_over_d50"]
+
+
+def blocks(patch, duration, block):
+    """q* and the gust factor of each ``block`` s of a run of ``duration`` s from the patch's present state."""
+    res = patch.run(duration=duration)
+    q = res.flux_series / np.sqrt((patch.options.rho_s / patch.options.rho - 1.0) * patch.options.g
+                                  * patch.bed.d50**3)
+    n = int(round(block / patch.dt))
+    k = q.size // n
+    q_b = q[:k * n].reshape(k, n).mean(axis=1)
+    f = res.fluctuation if res.fluctuation is not None else np.zeros(q.size)
+    g_b = ((1.0 + patch.amplitude * f[:k * n]) ** 2).reshape(k, n).mean(axis=1)
+    return q_b, g_b
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--shields", type=float, default=0.1)
+    p.add_argument("--seed", type=int, nargs="+", default=[1, 2, 3])
+    p.add_argument("--duration", type=float, default=3.0)
+    p.add_argument("--block", type=float, default=0.25)
+    p.add_argument("--fluid-feedback", action="store_true")
+    p.add_argument("--track-spin", action="store_true")
+    p.add_argument("--ks", type=float, default=2.0, help="ks / D50")
+    p.add_argument("--out", type=pathlib.Path, default=None, help="CSV to append the blocks to")
+    args = p.parse_args(argv)
+    rows = []
+    for seed in args.seed:
+        bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
+        patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=1.0, seed=seed,
+                      fluid_feedback=args.fluid_feedback, track_spin=args.track_spin, ks_over_d50=args.ks)
+        q_b, g_b = blocks(patch, args.duration, args.block)
+        for b, (q, g) in enumerate(zip(q_b, g_b)):
+            rows.append({"shields": args.shields, "seed": seed, "block_start": b * args.block,
+                         "block_end": (b + 1) * args.block, "q_star": q, "gust_factor": g,
+                         "fluid_feedback": args.fluid_feedback, "track_spin": args.track_spin,
+                         "ks_over_d50": args.ks})
+    if args.out is not None:
+        new = not args.out.exists()
+        with args.out.open("a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=FIELDS)
+            if new:
+                w.writeheader()
+            w.writerows(rows)
+    n_blocks = len(rows) // len(args.seed)
+    print(f"tau* = {args.shields}, beds {args.seed}: mean over beds by block\n")
+    print("| block (s) | q* | gust factor |")
+    print("|---|---|---|")
+    for b in range(n_blocks):
+        sel = rows[b::n_blocks]
+        print(f"| {sel[0]['block_start']:g}–{sel[0]['block_end']:g} | {np.mean([r['q_star'] for r in sel]):.4g} | "
+              f"{np.mean([r['gust_factor'] for r in sel]):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
