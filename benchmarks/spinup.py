@@ -1,9 +1,9 @@
 """How long the reference bed takes to reach steady transport: q* in blocks of time from the deposited bed.
 
-Run: ``python benchmarks/spinup.py --shields 0.1 --seed 1 2 3 --duration 3 [--fluid-feedback --track-spin --ks 1]
-[--out results/spinup.csv]``.
+Run: ``python benchmarks/spinup.py --shields 0.1 --seed 1 2 3 --duration 3 [--no-fluid-feedback --no-track-spin
+--ks 2] [--out results/spinup.csv]`` (without those flags: the package's defaults).
 
-Each bed (the reference bed, synthetic turbulence A = 1, its own record) runs ``--duration`` seconds
+Each bed (the reference bed, synthetic turbulence at ``--amplitude``, its own record) runs ``--duration`` seconds
 from the deposited bed with no spin-up; the flux is averaged in blocks of ``--block`` seconds.  Next to
 each block's q* the record's gust factor, the block mean of ``(1 + A f)**2``, tells a gust from a
 trend: over several beds the gusts average out and what is left is the bed's own spin-up.  One CSV
@@ -17,10 +17,11 @@ import pathlib
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.options import PhysicsOptions
 
 RESULTS = pathlib.Path(__file__).parent / "results"
-FIELDS = ["shields", "seed", "block_start", "block_end", "q_star", "gust_factor", "fluid_feedback", "track_spin",
-          "ks_over_d50"]
+FIELDS = ["shields", "amplitude", "seed", "block_start", "block_end", "q_star", "gust_factor", "fluid_feedback",
+          "track_spin", "ks_over_d50"]
 
 
 def blocks(patch, duration, block):
@@ -42,21 +43,28 @@ def main(argv=None):
     p.add_argument("--seed", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--duration", type=float, default=3.0)
     p.add_argument("--block", type=float, default=0.25)
-    p.add_argument("--fluid-feedback", action="store_true")
-    p.add_argument("--track-spin", action="store_true")
-    p.add_argument("--ks", type=float, default=2.0, help="ks / D50")
+    p.add_argument("--amplitude", type=float, default=1.0, help="A (0: steady flow)")
+    p.add_argument("--fluid-feedback", action=argparse.BooleanOptionalAction, default=PhysicsOptions.fluid_feedback)
+    p.add_argument("--track-spin", action=argparse.BooleanOptionalAction, default=None,
+                   help="neither flag: where it applies (the default)")
+    p.add_argument("--ks", type=float, default=PhysicsOptions.ks_over_d50, help="ks / D50")
     p.add_argument("--out", type=pathlib.Path, default=None, help="CSV to append the blocks to")
     args = p.parse_args(argv)
     rows = []
+    if args.out is not None and args.out.exists():
+        with args.out.open(newline="") as fh:
+            if next(csv.reader(fh), []) != FIELDS:
+                raise SystemExit(f"--out {args.out}: its columns are not this script's; write to a new file")
     for seed in args.seed:
         bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-        patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=1.0, seed=seed,
+        patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=args.amplitude, seed=seed,
                       fluid_feedback=args.fluid_feedback, track_spin=args.track_spin, ks_over_d50=args.ks)
         q_b, g_b = blocks(patch, args.duration, args.block)
         for b, (q, g) in enumerate(zip(q_b, g_b)):
-            rows.append({"shields": args.shields, "seed": seed, "block_start": b * args.block,
-                         "block_end": (b + 1) * args.block, "q_star": q, "gust_factor": g,
-                         "fluid_feedback": args.fluid_feedback, "track_spin": args.track_spin,
+            rows.append({"shields": args.shields, "amplitude": args.amplitude, "seed": seed,
+                         "block_start": b * args.block, "block_end": (b + 1) * args.block, "q_star": q,
+                         "gust_factor": g, "fluid_feedback": args.fluid_feedback,
+                         "track_spin": patch.options.track_spin,
                          "ks_over_d50": args.ks})
     if args.out is not None:
         new = not args.out.exists()
@@ -66,7 +74,7 @@ def main(argv=None):
                 w.writeheader()
             w.writerows(rows)
     n_blocks = len(rows) // len(args.seed)
-    print(f"tau* = {args.shields}, beds {args.seed}: mean over beds by block\n")
+    print(f"tau* = {args.shields}, A = {args.amplitude}, beds {args.seed}: mean over beds by block\n")
     print("| block (s) | q* | gust factor |")
     print("|---|---|---|")
     for b in range(n_blocks):

@@ -6,7 +6,7 @@ that ``notebooks/03_validation.ipynb`` reads.  Rows record the scene, the option
 (datum offset, ks, sheltering), the measured flux with its batch-means standard
 error, the mean grain velocity, moving fraction, entrainment rate, and the wall time.
 
-    python benchmarks/validation.py shields --values 0.06 0.1 0.2 --duration 0.5 --spinup 0.3
+    python benchmarks/validation.py shields --values 0.06 0.1 0.2 --turbulence synthetic   # 1.5 s spin-up, 1 s window
     python benchmarks/validation.py amplitude --shields 0.05 --values 0 1 2
     python benchmarks/validation.py shields --values 0.1 --seed 1 2 3 --dt 5e-4   # an ensemble over beds
     python benchmarks/validation.py shields --values 0.2 0.3 --turbulence synthetic --moving-contacts paths \
@@ -72,7 +72,7 @@ def run_one(args, shields, amplitude, turbulence):
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
             "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
-            "mode": args.mode, "track_spin": args.track_spin, "flow_update_steps": args.flow_update_steps,
+            "mode": args.mode, "track_spin": patch.options.track_spin, "flow_update_steps": args.flow_update_steps,
             "lift_coefficient": args.lift_coefficient if args.lift else 0.0,
             "feedback_min_speed": args.feedback_min_speed}
 
@@ -91,10 +91,12 @@ def main(argv=None):
     p.add_argument("--d50", type=float, default=0.005)
     p.add_argument("--seed", type=int, nargs="+", default=[1], help="bed (and record) seeds: one run each")
     p.add_argument("--dt", type=float, default=None)
-    p.add_argument("--spinup", type=float, default=0.3)
-    p.add_argument("--duration", type=float, default=0.5)
+    p.add_argument("--spinup", type=float, default=1.5,
+                   help="s before the window (the deposited bed takes about 1 s to reach steady transport at "
+                        "tau* = 0.1-0.3: benchmarks/spinup.py; 0.3 until 2026-12-18)")
+    p.add_argument("--duration", type=float, default=1.0, help="window (s; 0.5 until 2026-12-18)")
     p.add_argument("--datum-offset", type=float, default=0.25)
-    p.add_argument("--ks", type=float, default=2.0)
+    p.add_argument("--ks", type=float, default=PhysicsOptions.ks_over_d50, help="ks / D50")
     p.add_argument("--no-shelter", action="store_true")
     p.add_argument("--shelter-eta", type=float, default=0.5)
     p.add_argument("--shelter-decay", type=float, default=2.0)
@@ -106,7 +108,7 @@ def main(argv=None):
                    help="PhysicsOptions.substep_rates")
     p.add_argument("--substep-fraction", type=float, default=PhysicsOptions.substep_fraction,
                    help="PhysicsOptions.substep_fraction: the most a moving grain travels in a sub-step, in D_min")
-    p.add_argument("--fluid-feedback", action="store_true",
+    p.add_argument("--fluid-feedback", action=argparse.BooleanOptionalAction, default=PhysicsOptions.fluid_feedback,
                    help="PhysicsOptions.fluid_feedback: the flow loses the momentum the moving grains take")
     p.add_argument("--feedback-min-speed", type=float, default=PhysicsOptions.feedback_min_speed,
                    help="PhysicsOptions.feedback_min_speed: the flow loses the drag of grains at least this fast (u*)")
@@ -114,8 +116,9 @@ def main(argv=None):
                    help="PhysicsOptions.critical_stokes: no rebound at or below it (105, the paper's)")
     p.add_argument("--mode", default=PhysicsOptions.mode, choices=["roll", "slide"],
                    help="PhysicsOptions.mode: rolling without slip (the paper's) or frictionless sliding")
-    p.add_argument("--track-spin", action="store_true",
-                   help="PhysicsOptions.track_spin: free grains keep their spin; landings keep angular momentum")
+    p.add_argument("--track-spin", action=argparse.BooleanOptionalAction, default=None,
+                   help="PhysicsOptions.track_spin: free grains keep their spin; landings keep angular momentum "
+                        "(neither flag: where it applies, the default)")
     p.add_argument("--flow-update-steps", type=int, default=PhysicsOptions.flow_update_steps,
                    help="PhysicsOptions.flow_update_steps: steps between updates of the datum and the bed's sheltering")
     p.add_argument("--lift", action="store_true",

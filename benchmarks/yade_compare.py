@@ -36,7 +36,8 @@ from landlab_bedload_dns.options import P_Z0, PhysicsOptions
 from _results import write_rows
 
 HERE = pathlib.Path(__file__).resolve().parent
-SAME_FORCE = {"shelter": False, "added_mass_coefficient": 0.0, "drag_evaluation": "centre"}
+# (YADE's HydroForceEngine runs uncoupled here: its profile does not lose what the grains take)
+SAME_FORCE = {"shelter": False, "added_mass_coefficient": 0.0, "drag_evaluation": "centre", "fluid_feedback": False}
 FRICTION = 0.5      # YADE's tan(friction angle)
 
 

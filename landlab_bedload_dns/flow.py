@@ -50,8 +50,9 @@ from .unmanaged import njit_uncounted
 KAPPA = 0.41
 #: Datum depth below the mean crest of the surface grains, in D50 [choice].
 DATUM_OFFSET = 0.25
-#: Nikuradse roughness in D50 [choice]; ``z0 = ks / 30``.
-KS_OVER_D50 = 2.0
+#: Nikuradse roughness in D50 [choice, calibrated against the flux: Nikuradse's ks = D, since 2026-12-18; 2
+#: before]; ``z0 = ks / 30``.
+KS_OVER_D50 = 1.0
 #: Strongest sheltering terms kept per grain.
 SHELTER_TERMS = 6
 #: Codes of the flow kinds read by the kernels.

@@ -102,7 +102,8 @@ class PhysicsOptions:
     datum_offset : float
         Depth of the log-law datum below the mean crest, in D50 [calibrated].
     ks_over_d50 : float
-        Roughness height ``ks`` in D50; ``z0 = ks / 30``.
+        Roughness height ``ks`` in D50; ``z0 = ks / 30`` [calibrated: 1 since 2026-12-18, 2 before;
+        docs/calibration.md].
     shelter : bool
         Sheltering by upstream protruding grains (§3.3).
     shelter_s0, shelter_eta, shelter_decay, shelter_reach : float
@@ -118,7 +119,9 @@ class PhysicsOptions:
         grain (issue 3's scene; 0: still water).
     fluid_feedback : bool
         The flow loses to the moving grains the momentum their drag takes
-        (log-law flow only) [option, off: PHYSICS.md §3 has no such loss].
+        (log-law flow only) [choice: on since 2026-12-18; PHYSICS.md §3 has
+        no such loss, and without it the moving grains took up to 11 times
+        the bed shear stress at tau* = 0.2-0.3, docs/validation.md §1f].
         The fluid shear stress at height ``z`` is the stress the flow brings,
         ``tau (1 + A f)**2``, less the drag per bed area of the moving grains
         above ``z`` whose centres stand above the mean crest (below it the
@@ -146,15 +149,17 @@ class PhysicsOptions:
     restitution_dry, restitution_constant : float
     critical_stokes : float
         ``St_c``: no rebound at or below it.
-    track_spin : bool
+    track_spin : bool or None
         Free grains keep the spin they leave their supports with, and a grain
         that gains supports rolls on with the angular momentum about its
         contact point (one support) or the line through its two contact
         points (a groove) kept: ``v' = (m v + (I / r) w x n) / (m + I / r**2)``
-        (PHYSICS.md §4 leaves the spin of a free grain open) [option, off:
-        every free grain lands without spin, and entering a state of larger
-        inertia keeps ``inertia * speed``].  Roll mode only; not with
-        ``impact_friction``.
+        (PHYSICS.md §4 leaves the spin of a free grain open).  Roll mode
+        only; not with ``impact_friction``.  ``None`` (default since
+        2026-12-18): on where it applies, in roll mode without impact
+        friction (the options then hold True or False).  False: every free
+        grain lands without spin, and entering a state of larger inertia
+        keeps ``inertia * speed`` (the default before).
     impact_friction : float
         Coulomb coefficient ``mu`` of the tangential impulse at an impact (a
         rebound off a stationary grain, or any impact between moving grains):
@@ -223,14 +228,14 @@ class PhysicsOptions:
     advection_velocity: float = math.inf
     flow_update_steps: int = 10
     uniform_flow: float = 0.0
-    fluid_feedback: bool = False
+    fluid_feedback: bool = True
     feedback_min_speed: float = 0.1
     feedback_relaxation: float = 1.0
     restitution: str = "stokes"
     restitution_dry: float = 0.8
     restitution_constant: float = 0.5
     critical_stokes: float = 105.0
-    track_spin: bool = False
+    track_spin: bool | None = None
     impact_friction: float = 0.0
     substep_fraction: float = 0.05
     max_substeps: int = 10000
@@ -249,7 +254,7 @@ class PhysicsOptions:
             raise ValueError(f"bed_slope_angle must lie in (-pi/2, pi/2) radians, got {beta!r}")
         one_of("mode", self.mode, MODES)
         non_negative("added_mass_coefficient", self.added_mass_coefficient)
-        for name in ("drag", "lift", "shelter", "fluid_acceleration", "fluid_feedback", "track_spin"):
+        for name in ("drag", "lift", "shelter", "fluid_acceleration", "fluid_feedback"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         one_of("drag_law", self.drag_law, DRAG_LAWS)
@@ -278,6 +283,11 @@ class PhysicsOptions:
                 raise ValueError(f"{name} must lie in [0, 1], got {e!r}")
         non_negative("critical_stokes", self.critical_stokes)
         non_negative("impact_friction", self.impact_friction)
+        if self.track_spin is None:
+            # where it applies (a frozen dataclass: set through object)
+            object.__setattr__(self, "track_spin", self.mode == "roll" and self.impact_friction == 0.0)
+        elif not isinstance(self.track_spin, (bool, np.bool_)):
+            raise ValueError(f"track_spin must be True, False or None, got {self.track_spin!r}")
         if self.track_spin and self.mode != "roll":
             raise ValueError(f"track_spin needs mode='roll' (a sliding grain has no spin to keep), got "
                              f"mode={self.mode!r}")

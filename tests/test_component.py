@@ -151,7 +151,8 @@ def test_dry_and_below_threshold_nodes_have_zero_flux_and_are_not_run():
 
 def test_steady_flow_with_nothing_moving_is_not_rerun():
     grid = channel(shape=(3, 4), shields=0.003)
-    comp = BedloadDNS(grid, turbulence=None, skip_below=0.0, **{**SMALL, "spinup": 0.2})   # loose grains settle
+    # loose grains settle (those that land keep their spin, track_spin, and roll on for a while)
+    comp = BedloadDNS(grid, turbulence=None, skip_below=0.0, **{**SMALL, "spinup": 0.3})
     comp.run_one_step(60.0)
     assert comp.report["run"] == 2
     times = {n: p.time for n, p in comp.patches.items()}

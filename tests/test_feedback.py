@@ -67,10 +67,12 @@ def _one_grain_over_a_fixed_layer():
 
 
 def test_moving_drag_is_the_momentum_the_grain_gains():
-    """A free grain in a steady log-law flow: drag per bed area times the area = (m + m_a) dv_x/dt."""
+    """A free grain in a steady log-law flow: drag per bed area times the area = (m + m_a) dv_x/dt.
+
+    Without the flow's loss, so that the flow the grain meets does not change from step to step."""
     bed = _one_grain_over_a_fixed_layer()
     dt = 1e-4
-    patch = Patch(bed, shields=0.1, dt=dt)
+    patch = Patch(bed, shields=0.1, dt=dt, fluid_feedback=False)
     res = patch.run(duration=30 * dt, record_every=1)
     v = np.array(res.records["velocity"])[:, -1, 0]
     assert np.all(np.array(res.records["state"])[:, -1] == patch.bed.state[-1])        # free all along

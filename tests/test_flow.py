@@ -10,7 +10,9 @@ from scipy.integrate import quad
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.cells import CellList
 from landlab_bedload_dns.flow import (
+    DATUM_OFFSET,
     KAPPA,
+    KS_OVER_D50,
     SyntheticTurbulence,
     TurbulenceRecord,
     _surface_kernel,
@@ -206,7 +208,8 @@ def test_synthetic_turbulence_statistics():
     dt = 1e-3
     turb.start(u_star=0.05, d50=0.005, dt=dt, seed=3)
     f = turb.next(400000)
-    u_ref = 0.05 / KAPPA * math.log(1.25 * 15)
+    # z_ref - z_d = (1 + datum offset) D50, z0 = ks / 30
+    u_ref = 0.05 / KAPPA * math.log((1.0 + DATUM_OFFSET) * 30.0 / KS_OVER_D50)
     assert turb.sigma == pytest.approx(2.0 * 0.05 / u_ref)
     # 400 s of a T = 0.5 s process: ~800 independent samples, so the std to ~3 %
     assert f.std() == pytest.approx(turb.sigma, rel=0.1)
@@ -364,8 +367,12 @@ def test_frozen_turbulence_is_advected_at_uc():
     u = 1.0 + 0.3 * np.sin(2 * np.pi * 3.0 * t)
     rec = TurbulenceRecord(t, u)
     uc, amp, dt = 0.5, 0.8, 1e-3
-    patch = Patch(small_bed(), shields=0.01, turbulence=rec, amplitude=amp, advection_velocity=uc, dt=dt)
-    patch.run(duration=0.02)
+    # (without the flow's loss, which scales each grain's flow too)
+    patch = Patch(small_bed(), shields=0.01, turbulence=rec, amplitude=amp, advection_velocity=uc, dt=dt,
+                  fluid_feedback=False)
+    patch.run(duration=0.019)
+    start = patch.bed.positions.copy()          # each grain gets its factor where it stands at the step's start
+    patch.run(duration=dt)
     from landlab_bedload_dns import integrator as kern
 
     g = patch._gconst
@@ -373,7 +380,7 @@ def test_frozen_turbulence_is_advected_at_uc():
     t_step = patch.time - dt
     lag = patch.bed.length / uc
     # patch time 0 is record time L / Uc, so that the grain at x = L reads the record's start
-    expected = 1.0 + amp * rec.fluctuation_at(t_step - patch.bed.positions[exposed, 0] / uc + lag)
+    expected = 1.0 + amp * rec.fluctuation_at(t_step - start[exposed, 0] / uc + lag)
     np.testing.assert_allclose(g[exposed, kern.G_FACTOR], expected, atol=1e-9)
 
 

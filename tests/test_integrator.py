@@ -442,18 +442,19 @@ def kinetic_potential_energy(res, patch_bed):
 @pytest.mark.parametrize("moving_contacts, substep_rates, n_cloud", [
     ("wait", "shared", 40), ("paths", "shared", 40), ("paths", "shared", 400), ("paths", "two_rate", 400)])
 def test_energy_never_increases_without_flow(moving_contacts, substep_rates, n_cloud):
-    """Still water: drag, inelastic impacts and spin-up only take energy out.
+    """Still water, ``track_spin=False``: drag, inelastic impacts and spin-up only take energy out.
 
     Kinetic energy uses each state's inertia (m + m_a free; plus the rolling
     inertia on supports).  A grain that leaves its support keeps spinning, but its
-    spin is not tracked, so that energy leaves the books: a decrease too.
+    spin is not tracked, so that energy leaves the books: a decrease too (the
+    default tracks it: the next test counts it).
     The 400-grain cloud piles up on the bed, where moving grains meet partners
     that hold still, pressed where they stand (a rolling grain that met one
     nearly square to the only motion its supports allow once gained 1.3 % of
     the energy released, before such partners were met as stationary grains).
     """
     bed, n_bed = cloud_over_bed(n_cloud, seed=1)
-    patch = Patch(bed, dt=5e-4, moving_contacts=moving_contacts, substep_rates=substep_rates)
+    patch = Patch(bed, dt=5e-4, moving_contacts=moving_contacts, substep_rates=substep_rates, track_spin=False)
     res = patch.run(duration=0.3, record_every=1)
     e = kinetic_potential_energy(res, patch.bed)
     scale = np.ptp(e)
