@@ -82,7 +82,7 @@ def _bed(args):
     return 0
 
 
-_SCRIPTS = {"validation", "paired", "spinup", "drag_by_speed"}
+_SCRIPTS = {"validation", "paired", "spinup", "drag_by_speed", "pocket_classes"}
 
 
 def benchmark_dir():
@@ -96,8 +96,8 @@ def _bench(args):
     import importlib.util
 
     folder = benchmark_dir()
-    # validation.py (a sweep), paired.py (its comparison), spinup.py and drag_by_speed.py (studies of the
-    # validation's runs) take their own arguments: run them as scripts
+    # validation.py (a sweep), paired.py (its comparison) and the studies of the validation's runs
+    # (spinup.py, drag_by_speed.py, pocket_classes.py) take their own arguments: run them as scripts
     available = (sorted(p.stem for p in folder.glob("*.py")
                         if p.stem not in _SCRIPTS and not p.stem.startswith("_")) if folder.is_dir() else [])
     if not available:

@@ -1,0 +1,61 @@
+"""Pocket friction angles and exposure factors by D/D50 class on the evolved reference beds (issue 4).
+
+Run: ``python benchmarks/pocket_classes.py [--shields 0.1] [--seed 1 2 3 4 5 6] [--spinup 1.5] [--duration 1]``.
+
+Each bed (synthetic turbulence A = 1, the package's defaults) runs the validation protocol; the
+exposed resting grains of the evolved beds are pooled by class (median and 16-84 % band of the pocket
+angle, mean exposure factor), and each bed's class medians (classes of at least 10 grains) are fitted
+on ln D/D50: the acceptance asks for a median that falls with D/D50 and a spread of at least 10° at
+D/D50 of about 1.  Prints Markdown tables.
+"""
+
+import argparse
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--shields", type=float, default=0.1)
+    p.add_argument("--seed", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
+    p.add_argument("--spinup", type=float, default=1.5)
+    p.add_argument("--duration", type=float, default=1.0)
+    args = p.parse_args(argv)
+    beds = []
+    for seed in args.seed:
+        bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
+        res = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=1.0, seed=seed).run(
+            duration=args.duration, spinup=args.spinup)
+        beds.append((res.pocket_angles, res.pocket_angle_diameters / bed.d50, res.exposure_factors,
+                     res.exposure_diameters / bed.d50))
+        edges = res.class_edges
+    angle, rel, expo, rel_e = (np.concatenate([b[k] for b in beds]) for k in range(4))
+    print(f"tau* = {args.shields}, beds {args.seed}, pooled\n")
+    print("| D/D50 | grains | median (deg) | 16 % | 84 % | spread | exposure factor |")
+    print("|---|---|---|---|---|---|---|")
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (rel >= lo) & (rel < hi) & np.isfinite(angle)
+        if m.sum() < 10:
+            continue
+        p16, p50, p84 = np.percentile(angle[m], [16, 50, 84])
+        e = expo[(rel_e >= lo) & (rel_e < hi)]
+        print(f"| {lo:.2f}–{hi:.2f} | {m.sum()} | {p50:.1f} | {p16:.1f} | {p84:.1f} | {p84 - p16:.1f} | "
+              f"{e.mean():.3f} |")
+    print("\n| bed | slope of the class median on ln D/D50 (deg) | spread at D/D50 0.84–1.0 (deg) |")
+    print("|---|---|---|")
+    for seed, (a, d, _, _) in zip(args.seed, beds):
+        x, y = [], []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            m = (d >= lo) & (d < hi) & np.isfinite(a)
+            if m.sum() >= 10:
+                x.append(np.log(np.sqrt(lo * hi)))
+                y.append(np.median(a[m]))
+        near = (d >= 0.841) & (d < 1.0) & np.isfinite(a)
+        p16, p84 = np.percentile(a[near], [16, 84])
+        print(f"| {seed} | {np.polyfit(x, y, 1)[0]:.1f} | {p84 - p16:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
