@@ -177,7 +177,8 @@ def build_parser():
     patch.add_argument("--turbulence", choices=["none", "synthetic"], default="none")
     patch.add_argument("--amplitude", type=float, default=1.0, help="fluctuation amplitude A")
     patch.add_argument("--dt", type=float, default=None, help="time step (s)")
-    patch.add_argument("--spinup", type=float, default=0.2, help="spin-up (s)")
+    patch.add_argument("--spinup", type=float, default=1.5,
+                       help="spin-up (s; the reference bed takes about 1.25 s to steady transport at tau* = 0.1)")
     patch.add_argument("--duration", type=float, default=0.5, help="measurement window (s)")
     patch.add_argument("--output", default="bedload_patch.nc", help="netCDF file to write")
     patch.add_argument("--quiet", action="store_true", help="no progress bar")

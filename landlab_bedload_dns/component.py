@@ -94,7 +94,9 @@ class BedloadDNS(Component):
         Simulated seconds of grain motion per step and node (the window mean
         is the node's flux for the whole step ``dt``).
     spinup : float
-        Seconds a new patch runs before its first window.
+        Seconds a new patch runs before its first window (1.5: the reference
+        bed takes about 1.25 s from its deposition to steady transport at
+        tau* = 0.1, docs/validation.md; 0.2 until 2026-12-18).
     turbulence : None, "synthetic" or TurbulenceRecord
         Near-bed velocity fluctuations (PHYSICS.md §3.2).
     amplitude : float
@@ -190,7 +192,7 @@ class BedloadDNS(Component):
     }
 
     def __init__(self, grid, *, d50=0.005, sigma_phi=0.5, patch_length=40.0, patch_width=20.0, layers=4.0,
-                 sample_duration=0.5, spinup=0.2, turbulence="synthetic", amplitude=1.0, strategy="direct",
+                 sample_duration=0.5, spinup=1.5, turbulence="synthetic", amplitude=1.0, strategy="direct",
                  curve_spacing=0.25, curve_duration=None, curve_beds=4, d50_tolerance=0.05, min_depth=None,
                  skip_below="auto",
                  executor=None, batch_size=None, seed=0, dt_patch=None, progress=False, reuse_steady=True,
