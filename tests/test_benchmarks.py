@@ -84,3 +84,27 @@ def test_spinup_blocks_average_to_the_runs_q_star(tmp_path):
     steady = Patch(bed, shields=0.2, turbulence="synthetic", amplitude=0.0, seed=2)
     _, gust = spinup.blocks(steady, 0.01, 0.005)
     assert np.all(gust == 1.0)
+
+
+def test_drag_by_speed_counts_the_drag_the_kernel_reports():
+    """benchmarks/drag_by_speed.py recomputes, in Python, the drag of the moving grains the loss counts: for one
+    free grain high above a fixed layer it is the kernel's moving-drag series of the step (per bed area)."""
+    import importlib.util
+
+    from landlab_bedload_dns import GrainBed, Patch
+
+    spec = importlib.util.spec_from_file_location("drag_by_speed", benchmark_dir() / "drag_by_speed.py")
+    drag_by_speed = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(drag_by_speed)
+    d, n = 0.005, 8
+    xy = (np.arange(n) + 0.5) * d
+    x, y = np.meshgrid(xy, xy)
+    pos = np.vstack([np.c_[x.ravel(), y.ravel(), np.full(n * n, 0.5 * d)], [0.02, 0.02, 0.03]])
+    bed = GrainBed.from_arrays(pos, np.full(n * n + 1, d), np.r_[np.ones(n * n, bool), False], n * d, n * d)
+    patch = Patch(bed, shields=0.1, dt=1e-4)
+    res = patch.run(duration=2e-3)
+    drag, flux, speed = drag_by_speed.counted_drag(patch, 0.0)
+    assert drag.size == 1 and speed[0] > 0.1                     # the free grain, already faster than 0.1 u*
+    assert drag[0] / (bed.length * bed.width) == pytest.approx(res.moving_drag_series[-1], rel=1e-12)
+    assert flux[0] == pytest.approx(np.pi / 6 * d**3 * patch.bed.velocities[-1, 0], rel=1e-12)
+    assert drag_by_speed.counted_drag(patch, 10.0 * speed[0])[0].size == 0    # slower than the least speed
