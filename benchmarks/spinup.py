@@ -18,8 +18,8 @@ import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.options import PhysicsOptions
+from _results import refuse_other_columns  # (benchmarks/ is on the path)
 
-RESULTS = pathlib.Path(__file__).parent / "results"
 FIELDS = ["shields", "amplitude", "seed", "block_start", "block_end", "q_star", "gust_factor", "fluid_feedback",
           "track_spin", "ks_over_d50"]
 
@@ -51,10 +51,8 @@ def main(argv=None):
     p.add_argument("--out", type=pathlib.Path, default=None, help="CSV to append the blocks to")
     args = p.parse_args(argv)
     rows = []
-    if args.out is not None and args.out.exists():
-        with args.out.open(newline="") as fh:
-            if next(csv.reader(fh), []) != FIELDS:
-                raise SystemExit(f"--out {args.out}: its columns are not this script's; write to a new file")
+    if args.out is not None:
+        refuse_other_columns(args.out, FIELDS)
     for seed in args.seed:
         bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
         patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=args.amplitude, seed=seed,

@@ -23,8 +23,8 @@ import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.options import PhysicsOptions
+from _results import RESULTS, refuse_other_columns  # (benchmarks/ is on the path)
 
-RESULTS = pathlib.Path(__file__).parent / "results"
 FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d50", "layers", "sigma_phi",
           "d50", "seed", "dt", "spinup", "duration", "datum_offset", "ks_over_d50", "shelter", "shelter_eta",
           "shelter_decay", "q_star", "q_star_stderr", "mean_grain_velocity", "shear_velocity", "moving_fraction",
@@ -131,12 +131,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     new = not args.out.exists()
-    if not new:
-        with args.out.open(newline="") as fh:
-            header = next(csv.reader(fh), [])
-        if header != FIELDS:
-            raise SystemExit(f"--out {args.out}: its columns are not this script's (an older file?); "
-                             "write the rows to a new file")
+    refuse_other_columns(args.out, FIELDS)
     seeds = list(args.seed)
     for v, seed in itertools.product(args.values, seeds):
         args.seed = seed

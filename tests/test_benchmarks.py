@@ -6,6 +6,21 @@ import pytest
 from landlab_bedload_dns.cli import benchmark_dir, main
 
 
+def _script(name):
+    """Module ``benchmarks/<name>.py``, loaded with ``benchmarks/`` on the path as ``bedload-dns bench`` has it
+    (the scripts share ``_results.py``)."""
+    import importlib.util
+    import sys
+
+    folder = str(benchmark_dir())
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(name, benchmark_dir() / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.mark.parametrize("name", ["component", "deposit", "scaling", "skips", "time_vs_error"])
 def test_quick_preset_runs(name, capsys):
     assert main(["bench", "--quick", name]) == 0
@@ -23,12 +38,9 @@ def test_bench_names_the_available_benchmarks(capsys):
 def test_paired_comparison_of_validation_runs(tmp_path, capsys):
     """benchmarks/paired.py: ratio of means and the paired difference over its standard error."""
     import csv
-    import importlib.util
     import math
 
-    spec = importlib.util.spec_from_file_location("paired", benchmark_dir() / "paired.py")
-    paired = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(paired)
+    paired = _script("paired")
     fields = ["shields", "seed", "q_star", "wall_s", "grain_substeps", "pocket_median_d50"]
     # per-bed differences 0.1, 0.3, 0.2: mean 0.2, sd 0.1, s.e. 0.1 / sqrt(3)
     runs = {"ref.csv": [(0.1, 1, 1.0, 9.0, 40, 40.0), (0.1, 2, 2.0, 3.0, 40, 41.0), (0.1, 3, 3.0, 3.0, 40, 42.0)],
@@ -51,11 +63,7 @@ def test_paired_comparison_of_validation_runs(tmp_path, capsys):
 
 def test_validation_runs_refuse_a_file_of_other_columns(tmp_path):
     """benchmarks/validation.py appends rows only to a CSV with its own columns, and says so before any run."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("validation", benchmark_dir() / "validation.py")
-    validation = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(validation)
+    validation = _script("validation")
     old = tmp_path / "old.csv"
     old.write_text(",".join(validation.FIELDS[:-1]) + "\n")
     with pytest.raises(SystemExit, match="old.csv"):
@@ -67,13 +75,10 @@ def test_spinup_blocks_average_to_the_runs_q_star(tmp_path):
     """benchmarks/spinup.py: the blocks of a run average to its window-mean q*, and the gust factor of steady
     flow is 1."""
     import csv
-    import importlib.util
 
     from landlab_bedload_dns import GrainBed, Patch
 
-    spec = importlib.util.spec_from_file_location("spinup", benchmark_dir() / "spinup.py")
-    spinup = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(spinup)
+    spinup = _script("spinup")
     out = tmp_path / "blocks.csv"
     spinup.main(["--shields", "0.2", "--seed", "2", "--duration", "0.02", "--block", "0.01", "--out", str(out)])
     rows = list(csv.DictReader(out.open()))
@@ -89,13 +94,9 @@ def test_spinup_blocks_average_to_the_runs_q_star(tmp_path):
 def test_drag_by_speed_counts_the_drag_the_kernel_reports():
     """benchmarks/drag_by_speed.py recomputes, in Python, the drag of the moving grains the loss counts: for one
     free grain high above a fixed layer it is the kernel's moving-drag series of the step (per bed area)."""
-    import importlib.util
-
     from landlab_bedload_dns import GrainBed, Patch
 
-    spec = importlib.util.spec_from_file_location("drag_by_speed", benchmark_dir() / "drag_by_speed.py")
-    drag_by_speed = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(drag_by_speed)
+    drag_by_speed = _script("drag_by_speed")
     d, n = 0.005, 8
     xy = (np.arange(n) + 0.5) * d
     x, y = np.meshgrid(xy, xy)
