@@ -843,6 +843,20 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
     smallest relative gap to grains that are not contacts, ``target_gap`` that
     of grain ``target`` among them (NaN if it is not; -1: none asked).
     """
+    code, partner, worst, target_gap = find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj,
+                                                    traj_i, stamp, t_rem, target)
+    if code == 0:
+        code, partner = find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width)
+    return code, partner, worst, target_gap
+
+
+@njit_uncounted
+def find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem, target):
+    """The part of :func:`find_event` that needs only the position: an impact or the floor (code 0: neither).
+
+    Trial points test it first: where it finds an event, their velocity
+    (and the force it takes) is not needed.
+    """
     r = gconst[i, G_R]
     code = 0
     partner = -1
@@ -873,23 +887,29 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
             worst, code, partner = _deeper(j, gap, worst, code, partner)
     if code == 0 and x[2] - r < -_OVERLAP_EPS * r:
         return _FLOOR, -1, worst, target_gap
-    if code != 0:
-        return code, partner, worst, target_gap
+    return code, partner, worst, target_gap
+
+
+@njit_uncounted
+def find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width):
+    """The part of :func:`find_event` that needs the velocity: ``(_LOSS, which)`` of a support whose normal
+    force turned negative, ``(0, -1)`` if none did (and for a free grain)."""
+    r = gconst[i, G_R]
     if st == ROLL1:
         c = image_near(ca, x, pos, length, width)
         if roll1_normal_force(i, x, v, c, r + gconst[ca, G_R], gconst, par) < 0.0:
-            return _LOSS, 0, worst, target_gap
+            return _LOSS, 0
     elif st == ROLL2:
         c1 = image_near(ca, x, pos, length, width)
         c2 = image_near(cb, x, pos, length, width)
         n1, n2 = roll2_normal_forces(i, x, v, c1, c2, r + gconst[ca, G_R], r + gconst[cb, G_R], gconst, par)
         if n1 < 0.0 and n2 < 0.0:
-            return _LOSS, 2, worst, target_gap
+            return _LOSS, 2
         if n1 < 0.0:
-            return _LOSS, 0, worst, target_gap
+            return _LOSS, 0
         if n2 < 0.0:
-            return _LOSS, 1, worst, target_gap
-    return 0, -1, worst, target_gap
+            return _LOSS, 1
+    return 0, -1
 
 
 @njit_uncounted
@@ -965,10 +985,16 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
                 s = 0.5 * (lo + hi)
         else:
             s = 0.5 * (lo + hi)
-        xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
+        # the position first: a trial past an impact needs no velocity, and a free grain's is worked out
+        # once, at the fraction the search ends with (the same numbers as integrate_from's)
+        xm = position_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
         t_m = (1.0 - s) * t_left
-        c_m, p_m, g_m, g_target = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                             traj, traj_i, stamp, t_m, partner if code == _IMPACT else -1)
+        c_m, p_m, g_m, g_target = find_overlap(i, xm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                               traj, traj_i, stamp, t_m, partner if code == _IMPACT else -1)
+        vm = v0
+        if c_m == 0 and st != FREE:
+            xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
+            c_m, p_m = find_contact_loss(i, st, xm, vm, ca, cb, pos, gconst, par, length, width)
         if c_m == 0:
             lo = s
             xl, vl = xm, vm
@@ -997,6 +1023,8 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
             else:
                 f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
                                    traj, traj_i, stamp, t_m)
+    if st == FREE and lo > 0.0:
+        xl, vl = integrate_free(i, x0, v0, d0, lo * t_left, gconst, par)
     return lo, hi, xl, vl, gap_lo, code, partner
 
 
@@ -1764,9 +1792,12 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         xl, vl = x0, v0
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
-        xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
-        c_m, p_m, g_m, _ = find_event(i, st, xm, vm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                      traj, traj_i, stamp, (1.0 - s_min) * t_left, -1)
+        xm = position_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
+        c_m, p_m, g_m, _ = find_overlap(i, xm, ca, cb, cand, ncand, pos, gconst, par, length, width,
+                                        traj, traj_i, stamp, (1.0 - s_min) * t_left, -1)
+        if c_m == 0 and st != FREE:
+            xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
+            c_m, p_m = find_contact_loss(i, st, xm, vm, ca, cb, pos, gconst, par, length, width)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
