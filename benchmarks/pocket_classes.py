@@ -16,6 +16,37 @@ import numpy as np
 from landlab_bedload_dns import GrainBed, Patch
 
 
+def class_stats(angle, rel, expo, rel_e, edges, min_grains=10):
+    """Per D/D50 class of at least ``min_grains`` finite angles: ``(lo, hi, n, p16, p50, p84, mean exposure)``.
+
+    ``angle`` (deg) of grains of relative size ``rel``; ``expo`` the exposure factors of grains of
+    relative size ``rel_e`` (NaN when the class has none).
+    """
+    rows = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (rel >= lo) & (rel < hi) & np.isfinite(angle)
+        if m.sum() < min_grains:
+            continue
+        p16, p50, p84 = np.percentile(angle[m], [16, 50, 84])
+        e = expo[(rel_e >= lo) & (rel_e < hi)]
+        rows.append((lo, hi, int(m.sum()), p16, p50, p84, e.mean() if e.size else np.nan))
+    return rows
+
+
+def median_slope(angle, rel, edges, min_grains=10):
+    """Slope (deg per e-fold of D/D50) of the class medians fitted on the log of the classes' geometric centres."""
+    stats = class_stats(angle, rel, np.empty(0), np.empty(0), edges, min_grains)
+    x = [np.log(np.sqrt(lo * hi)) for lo, hi, *_ in stats]
+    return float(np.polyfit(x, [r[4] for r in stats], 1)[0])
+
+
+def spread(angle, rel, lo=0.841, hi=1.0):
+    """The 16-84 % spread (deg) of the angles of grains with ``lo <= D/D50 < hi`` (the acceptance's D/D50 ~ 1)."""
+    m = (rel >= lo) & (rel < hi) & np.isfinite(angle)
+    p16, p84 = np.percentile(angle[m], [16, 84])
+    return float(p84 - p16)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--shields", type=float, default=0.1)
@@ -35,26 +66,12 @@ def main(argv=None):
     print(f"tau* = {args.shields}, beds {args.seed}, pooled\n")
     print("| D/D50 | grains | median (deg) | 16 % | 84 % | spread | exposure factor |")
     print("|---|---|---|---|---|---|---|")
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        m = (rel >= lo) & (rel < hi) & np.isfinite(angle)
-        if m.sum() < 10:
-            continue
-        p16, p50, p84 = np.percentile(angle[m], [16, 50, 84])
-        e = expo[(rel_e >= lo) & (rel_e < hi)]
-        print(f"| {lo:.2f}–{hi:.2f} | {m.sum()} | {p50:.1f} | {p16:.1f} | {p84:.1f} | {p84 - p16:.1f} | "
-              f"{e.mean():.3f} |")
+    for lo, hi, n, p16, p50, p84, e in class_stats(angle, rel, expo, rel_e, edges):
+        print(f"| {lo:.2f}–{hi:.2f} | {n} | {p50:.1f} | {p16:.1f} | {p84:.1f} | {p84 - p16:.1f} | {e:.3f} |")
     print("\n| bed | slope of the class median on ln D/D50 (deg) | spread at D/D50 0.84–1.0 (deg) |")
     print("|---|---|---|")
     for seed, (a, d, _, _) in zip(args.seed, beds):
-        x, y = [], []
-        for lo, hi in zip(edges[:-1], edges[1:]):
-            m = (d >= lo) & (d < hi) & np.isfinite(a)
-            if m.sum() >= 10:
-                x.append(np.log(np.sqrt(lo * hi)))
-                y.append(np.median(a[m]))
-        near = (d >= 0.841) & (d < 1.0) & np.isfinite(a)
-        p16, p84 = np.percentile(a[near], [16, 84])
-        print(f"| {seed} | {np.polyfit(x, y, 1)[0]:.1f} | {p84 - p16:.1f} |")
+        print(f"| {seed} | {median_slope(a, d, edges):.1f} | {spread(a, d):.1f} |")
 
 
 if __name__ == "__main__":

@@ -109,3 +109,24 @@ def test_drag_by_speed_counts_the_drag_the_kernel_reports():
     assert drag[0] / (bed.length * bed.width) == pytest.approx(res.moving_drag_series[-1], rel=1e-12)
     assert flux[0] == pytest.approx(np.pi / 6 * d**3 * patch.bed.velocities[-1, 0], rel=1e-12)
     assert drag_by_speed.counted_drag(patch, 10.0 * speed[0])[0].size == 0    # slower than the least speed
+
+
+def test_pocket_classes_statistics_of_a_constructed_bed():
+    """benchmarks/pocket_classes.py on angles built so that each class median is 40 - 10 ln(centre): the
+    fitted slope is -10 deg per e-fold, and 11 angles spaced 1 deg apart have the 16-84 % spread 6.8 deg
+    (numpy's linear percentiles: positions 1.6 and 8.4 of 0-10)."""
+    pockets = _script("pocket_classes")
+    edges = 2.0 ** np.arange(-2.0, 2.01, 0.25)
+    centres = np.sqrt(edges[:-1] * edges[1:])
+    rel = np.repeat(centres, 11)
+    angle = np.concatenate([40.0 - 10.0 * np.log(c) + np.linspace(-5.0, 5.0, 11) for c in centres])
+    expo = np.repeat(centres**2, 3)
+    stats = pockets.class_stats(angle, rel, expo, np.repeat(centres, 3), edges)
+    assert len(stats) == centres.size and all(n == 11 for _, _, n, *_ in stats)
+    np.testing.assert_allclose([r[4] for r in stats], 40.0 - 10.0 * np.log(centres), rtol=1e-12)
+    np.testing.assert_allclose([r[6] for r in stats], centres**2, rtol=1e-12)
+    assert pockets.median_slope(angle, rel, edges) == pytest.approx(-10.0, rel=1e-9)
+    assert pockets.spread(angle, rel, lo=edges[7], hi=edges[8]) == pytest.approx(6.8, rel=1e-12)
+    # a class of nine grains is left out, one of ten is kept
+    assert len(pockets.class_stats(angle[2:], rel[2:], expo, np.repeat(centres, 3), edges)) == centres.size - 1
+    assert len(pockets.class_stats(angle[1:], rel[1:], expo, np.repeat(centres, 3), edges)) == centres.size
