@@ -1,19 +1,24 @@
-"""Run time against error (issue 6): step size, patch size and window length.
+"""Run time against error (issue 6): step size, sub-step fraction, patch size and window length.
 
-Run: ``python benchmarks/time_vs_error.py [--quick]``.  One core.  Prints Markdown tables, writes
-``benchmarks/results/time_vs_error.csv`` and the Pareto plot ``benchmarks/results/time_vs_error.png``.
+Run: ``python benchmarks/time_vs_error.py [--quick] [--seeds 1 2 3 4 5 6]``.  One core.  Prints Markdown
+tables, writes ``benchmarks/results/time_vs_error.csv`` and the Pareto plot
+``benchmarks/results/time_vs_error.png``.
 
 1. Analytic cases (the scenes of ``tests/test_integrator.py``) at time steps 0.25-4 ms: terminal
    settling of a 5 mm sphere (relative error of the velocity against the drag law solved with
    ``brentq``), a sphere leaving a fixed sphere in roll mode (error of the angle against
    arccos(10/17)), rolling in a groove (largest position error against ``solve_ivp``, in D).  The
    pocket angle (tilt test) is exact to round-off and does not depend on the step.
-2. The reference scene (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, tau* = 0.1, 0.1 s
-   spin-up, A = 1 with one synthetic realisation shared by all runs as a record): q* and the median
-   pocket angle of runs with other steps, a smaller patch and shorter or longer windows, against a
-   converged run (0.5 ms step, 40 x 20 D50, 1.2 s window, every grain on the fastest grain's
-   sub-steps); error bars combine both runs' standard errors.  Runs with ``substep_rates="two_rate"``
-   at 1 and 0.5 ms show what the slow grains' single sub-step costs in accuracy and saves in time.
+2. The reference scene (40 x 20 D50, 4 layers, sigma_phi = 0.5, D50 = 5 mm, tau* = 0.1, A = 1
+   synthetic turbulence) on several beds (seeds: bed and record), each run spun up 1.5 s from its
+   deposition (the bed takes about a second to reach steady transport: ``benchmarks/spinup.py``).
+   Chaotic realisations of one bed part within a fraction of a second, so no single run is a
+   reference for another; each variant (one setting of the defaults changed) is judged by its mean
+   over the beds against the mean of converged runs of the same beds (0.5 ms step, sub-step
+   fraction 0.025, every grain on the fastest grain's sub-steps, 2 s window), with the standard
+   error of the paired per-bed differences, next to the rms error of a single run (the scatter of
+   realisations included) and the wall time.  The windows 0.5, 1 and 2 s are the starts of one
+   run with the defaults.
 """
 
 import argparse
@@ -30,7 +35,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from landlab_bedload_dns import GrainBed, Patch  # noqa: E402
-from landlab_bedload_dns.flow import SyntheticTurbulence, TurbulenceRecord  # noqa: E402
 from tests.test_integrator import (  # noqa: E402  (the analytic scenes, not copied)
     G,
     NU,
@@ -69,55 +73,110 @@ def analytic_rows(steps):
     return rows
 
 
-def shared_record(duration, shields=0.1, d50=0.005, dt=2.5e-4, seed=1):
-    """One synthetic realisation on a fine grid, as a record: every run of the sweep feels the same forcing.
+# the reference scene's settings: the package's defaults, and the converged run every variant is judged against
+DEFAULTS = {"dt": 1e-3, "substep_fraction": 0.05, "substep_rates": "two_rate"}
+CONVERGED = {"dt": 5e-4, "substep_fraction": 0.025, "substep_rates": "shared"}
+# (label, settings, patch in D50): every variant changes one thing of the defaults
+VARIANTS = [
+    ("defaults", {}, (40, 20)),
+    ("dt 2 ms", {"dt": 2e-3}, (40, 20)),
+    ("dt 0.5 ms", {"dt": 5e-4}, (40, 20)),
+    ("c 0.1", {"substep_fraction": 0.1}, (40, 20)),
+    ("c 0.2", {"substep_fraction": 0.2}, (40, 20)),
+    ("shared rates", {"substep_rates": "shared"}, (40, 20)),
+    ("patch 20x10", {}, (20, 10)),
+]
 
-    (``turbulence="synthetic"`` draws its noise per time step, so runs with different steps would see
-    different realisations; with an integral time of 5 D50 / u* = 0.28 s the realisation dominates
-    q* over windows of a few tenths of a second.)
+
+def scene_run(settings, size, seed, spinup, windows):
+    """One bed: spin up, then run the windows one after the other (a run in pieces is the same run).
+
+    Returns the wall time of each piece, its q* and the median pocket angle at its end.
     """
-    u_star = math.sqrt(shields * R * G * d50)
-    synth = SyntheticTurbulence()
-    synth.start(u_star=u_star, d50=d50, dt=dt, seed=seed)
-    n = int(math.ceil(duration / dt)) + 1
-    return TurbulenceRecord(dt * np.arange(n), 1.0 + synth.next(n))
+    bed = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5, layers=4,
+                           seed=seed)
+    patch = Patch(bed, shields=0.1, turbulence="synthetic", amplitude=1.0, seed=seed, **settings)
+    _, spin_wall = timed(lambda: patch.run(duration=spinup))
+    pieces = []
+    for w in np.diff(np.concatenate([[0.0], windows])):
+        res, wall = timed(lambda: patch.run(duration=float(w)))
+        angles = res.pocket_angles[np.isfinite(res.pocket_angles)]
+        pieces.append({"duration": float(w), "q_star": res.einstein_number, "wall": wall,
+                       "median": float(np.median(angles)) if angles.size else math.nan,
+                       "grain_substeps": res.diagnostics["grain_substeps"]})
+    return spin_wall, pieces
 
 
-def scene_run(dt, size, window, rates, spinup, bed_cache, record):
-    if size not in bed_cache:
-        bed_cache[size] = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5,
-                                           layers=4, seed=1)
-    patch = Patch(bed_cache[size], shields=0.1, turbulence=record, dt=dt, seed=1, substep_rates=rates)
-    res, wall = timed(lambda: patch.run(duration=window, spinup=spinup))
-    angles = res.pocket_angles[np.isfinite(res.pocket_angles)]
-    # standard error of the median by the normal approximation: 1.2533 sd / sqrt(n)
-    med_se = 1.2533 * angles.std(ddof=1) / math.sqrt(angles.size)
-    return {"q_star": res.einstein_number, "q_se": res.einstein_stderr, "median": float(np.median(angles)),
-            "median_se": med_se, "wall_s": wall, "sim_per_wall": (window + spinup) / wall}
+def window_values(spin_wall, pieces, n):
+    """q*, median angle, wall time (spin-up and window) and grain-sub-steps over the first ``n`` pieces."""
+    first = pieces[:n]
+    t = sum(p["duration"] for p in first)
+    return {"q_star": sum(p["q_star"] * p["duration"] for p in first) / t, "median": first[-1]["median"],
+            "wall_s": spin_wall + sum(p["wall"] for p in first), "window_wall_s": sum(p["wall"] for p in first),
+            "grain_substeps": sum(p["grain_substeps"] for p in first), "window_s": t}
 
 
-def scene_rows(quick):
-    cache = {}
-    spin = 0.02 if quick else 0.1
-    base = (1e-3, (20, 10) if quick else (40, 20), 0.05 if quick else 0.6, "shared")
-    ref_cfg = (5e-4, base[1], 2 * base[2], "shared")
-    variants = [base, (2e-3, *base[1:]), (5e-4, *base[1:]), (1e-3, (20, 10), *base[2:]),
-                (1e-3, base[1], base[2] / 2, "shared"), (1e-3, base[1], 2 * base[2], "shared"),
-                (1e-3, *base[1:3], "two_rate"), (5e-4, *base[1:3], "two_rate"), (1e-3, base[1], 2 * base[2], "two_rate")]
-    if quick:
-        variants = [variants[0], variants[6]]
-    record = shared_record(spin + ref_cfg[2] + 0.05)
-    ref = scene_run(*ref_cfg, spin, cache, record)
-    rows = [{"case": "reference scene", "dt_ms": 1e3 * ref_cfg[0], "patch": f"{ref_cfg[1][0]}x{ref_cfg[1][1]}",
-             "window_s": ref_cfg[2], "substep_rates": ref_cfg[3], **ref, "q_error": 0.0, "q_error_se": 0.0, "median_error": 0.0,
-             "median_error_se": 0.0, "converged": True}]
-    for dt, size, window, rates in variants:
-        r = scene_run(dt, size, window, rates, spin, cache, record)
-        q_err_se = math.hypot(r["q_se"], ref["q_se"])
-        m_err_se = math.hypot(r["median_se"], ref["median_se"])
-        rows.append({"case": "reference scene", "dt_ms": 1e3 * dt, "patch": f"{size[0]}x{size[1]}", "window_s": window,
-                     "substep_rates": rates, **r, "q_error": (r["q_star"] - ref["q_star"]) / ref["q_star"], "q_error_se": q_err_se / ref["q_star"],
-                     "median_error": r["median"] - ref["median"], "median_error_se": m_err_se, "converged": False})
+def paired_stats(values, reference):
+    """Mean and standard error (from the spread over the beds) of the per-bed ``values - reference``."""
+    d = np.asarray(values, dtype=float) - np.asarray(reference, dtype=float)
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return math.nan, math.nan
+    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+
+
+def scene_rows(quick, seeds):
+    """Rows of the reference scene: each variant over the beds ``seeds``, against the converged run of each bed.
+
+    ``q_bias`` is the variant's mean q* over the beds relative to the converged mean, with the standard error
+    of the paired per-bed differences; ``q_single_rms`` the rms relative error of one run of the variant
+    against the converged mean (what a single run of that length gives, the scatter of realisations
+    included); the median pocket angle likewise, in degrees.  The patch variant deposits smaller beds, so its
+    differences are not paired with the same grains.
+    """
+    spinup = 0.05 if quick else 1.5
+    windows = [0.05, 0.1] if quick else [0.5, 1.0, 2.0]
+    long_window = windows[-1]
+    variants = [VARIANTS[0], VARIANTS[3]] if quick else VARIANTS
+    size_ref = (20, 10) if quick else (40, 20)
+    for settings in (CONVERGED, DEFAULTS):        # compile the log-law kernels outside the timings
+        scene_run(settings, (20, 10), seeds[0], 0.002, [0.002])
+    ref = {s: window_values(*scene_run(CONVERGED, size_ref, s, spinup, [long_window]), 1) for s in seeds}
+    q_ref = np.array([ref[s]["q_star"] for s in seeds])
+    m_ref = np.array([ref[s]["median"] for s in seeds])
+    q_mean = float(q_ref.mean())
+    rows = [{"case": "reference scene", "variant": "converged", "converged": True, "beds": len(seeds),
+             "dt_ms": 1e3 * CONVERGED["dt"], "substep_fraction": CONVERGED["substep_fraction"],
+             "substep_rates": CONVERGED["substep_rates"], "patch": f"{size_ref[0]}x{size_ref[1]}",
+             "window_s": long_window, "spinup_s": spinup, "q_star": q_mean, "q_bias": 0.0, "q_bias_se": 0.0,
+             "q_single_rms": float(np.sqrt(np.mean((q_ref / q_mean - 1.0) ** 2))), "median": float(np.nanmean(m_ref)),
+             "median_shift": 0.0, "median_shift_se": 0.0,
+             "wall_s": float(np.mean([ref[s]["wall_s"] for s in seeds])),
+             "sim_per_wall": long_window / float(np.mean([ref[s]["window_wall_s"] for s in seeds])),
+             "grain_substeps": float(np.mean([ref[s]["grain_substeps"] for s in seeds]))}]
+    for label, change, size in variants:
+        settings = {**DEFAULTS, **change}
+        size = (20, 10) if quick else size
+        # the defaults run the longest window in pieces: each shorter window is the start of the same run
+        runs = {s: scene_run(settings, size, s, spinup, windows if label == "defaults" else [windows[1]])
+                for s in seeds}
+        for n in (range(1, len(windows) + 1) if label == "defaults" else [1]):
+            vals = {s: window_values(*runs[s], n) for s in seeds}
+            q = np.array([vals[s]["q_star"] for s in seeds])
+            m = np.array([vals[s]["median"] for s in seeds])
+            bias, bias_se = paired_stats(q, q_ref)
+            shift, shift_se = paired_stats(m, m_ref)
+            window = vals[seeds[0]]["window_s"]
+            rows.append({"case": "reference scene", "variant": label, "converged": False, "beds": len(seeds),
+                         "dt_ms": 1e3 * settings["dt"], "substep_fraction": settings["substep_fraction"],
+                         "substep_rates": settings["substep_rates"], "patch": f"{size[0]}x{size[1]}",
+                         "window_s": window, "spinup_s": spinup, "q_star": float(q.mean()),
+                         "q_bias": bias / q_mean, "q_bias_se": bias_se / q_mean,
+                         "q_single_rms": float(np.sqrt(np.mean((q / q_mean - 1.0) ** 2))),
+                         "median": float(np.nanmean(m)), "median_shift": shift, "median_shift_se": shift_se,
+                         "wall_s": float(np.mean([vals[s]["wall_s"] for s in seeds])),
+                         "sim_per_wall": window / float(np.mean([vals[s]["window_wall_s"] for s in seeds])),
+                         "grain_substeps": float(np.mean([vals[s]["grain_substeps"] for s in seeds]))})
     return rows
 
 
@@ -139,20 +198,26 @@ def plot(analytic, scene, path):
     axes[0].set_title("analytic cases, time step sweep")
     axes[0].legend(fontsize=7)
     for r in scene[1:]:
-        axes[1].errorbar(r["wall_s"], abs(r["q_error"]), yerr=r["q_error_se"], fmt="o", capsize=3)
-        axes[1].annotate(f"{r['dt_ms']:g} ms, {r['patch']}, {r['window_s']:g} s, {r['substep_rates']}",
-                         (r["wall_s"], abs(r["q_error"])), fontsize=7)
+        axes[1].errorbar(r["wall_s"], abs(r["q_bias"]), yerr=r["q_bias_se"], fmt="o", capsize=3)
+        axes[1].plot(r["wall_s"], r["q_single_rms"], "x", color="0.5")
+        axes[1].annotate(f"{r['variant']}, {r['window_s']:g} s", (r["wall_s"], abs(r["q_bias"])), fontsize=7)
+    axes[1].plot([], [], "o", color="C0", label="|bias| of the mean over the beds (+- s.e.)")
+    axes[1].plot([], [], "x", color="0.5", label="rms error of one run")
+    axes[1].legend(fontsize=7)
     axes[1].set_xscale("log")
-    axes[1].set_xlabel("wall time (s)")
-    axes[1].set_ylabel("|q* - q*_converged| / q*_converged")
-    axes[1].set_title("reference scene, tau* = 0.1")
+    axes[1].set_yscale("log")
+    axes[1].set_xlabel("wall time of one run, spin-up included (s)")
+    axes[1].set_ylabel("q* error against the converged mean (rel.)")
+    axes[1].set_title(f"reference scene, tau* = 0.1, A = 1, {scene[0]['beds']} beds")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="two steps, a small scene, short windows")
+    parser.add_argument("--quick", action="store_true", help="two steps, a small scene, short windows, two beds")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6],
+                        help="beds (and records) of the reference scene")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     Patch(single_grain(0.005, 50.0), dt=1e-3).run(duration=0.01)       # compile outside the timings
@@ -162,18 +227,18 @@ def main(argv=None):
     print("|---|---|---|---|---|")
     for r in analytic:
         print(f"| {r['case']} | {r['dt_ms']:g} | {r['error']:.3g} | {r['unit']} | {r['wall_s']:.2f} |", flush=True)
-    scene = scene_rows(args.quick)
+    seeds = [1, 2] if args.quick else list(args.seeds)
+    scene = scene_rows(args.quick, seeds)
     print()
-    print("| step (ms) | patch (D50) | window (s) | sub-step rates | q* +- s.e. | q* error (rel.) +- s.e. | "
-          "median pocket angle | angle error (deg) +- s.e. | wall (s) | simulated s / wall s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| variant | step (ms) | c | sub-step rates | patch (D50) | window (s) | q* (mean) | q* bias (rel.) +- s.e. | "
+          "q* rms of one run (rel.) | median pocket angle | shift (deg) +- s.e. | wall per run (s) | "
+          "simulated s / wall s | grain-sub-steps |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in scene:
-        tag = " (converged reference)" if r["converged"] else ""
-        print(f"| {r['dt_ms']:g}{tag} | {r['patch']} | {r['window_s']:g} | {r['substep_rates']} | "
-              f"{r['q_star']:.4f} +- {r['q_se']:.4f} | "
-              f"{r['q_error']:+.2f} +- {r['q_error_se']:.2f} | {r['median']:.1f} | "
-              f"{r['median_error']:+.1f} +- {r['median_error_se']:.1f} | {r['wall_s']:.1f} | {r['sim_per_wall']:.3f} |",
-              flush=True)
+        print(f"| {r['variant']} | {r['dt_ms']:g} | {r['substep_fraction']:g} | {r['substep_rates']} | {r['patch']} | "
+              f"{r['window_s']:g} | {r['q_star']:.4f} | {r['q_bias']:+.3f} +- {r['q_bias_se']:.3f} | "
+              f"{r['q_single_rms']:.2f} | {r['median']:.1f} | {r['median_shift']:+.1f} +- {r['median_shift_se']:.1f} | "
+              f"{r['wall_s']:.1f} | {r['sim_per_wall']:.3f} | {r['grain_substeps']:.3g} |", flush=True)
     if not args.quick:
         write_rows("time_vs_error", analytic + scene)
         plot(analytic, scene, RESULTS / "time_vs_error.png")
