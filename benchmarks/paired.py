@@ -41,6 +41,21 @@ def _number(text):
         return text
 
 
+def paired_difference(reference, other):
+    """Mean of the per-bed differences ``other - reference`` and its standard error (from their spread; NaN for
+    one bed).
+
+    Examples
+    --------
+    >>> [round(x, 4) for x in paired_difference([1.0, 2.0, 3.0], [1.1, 2.3, 3.2])]
+    [0.2, 0.0577]
+    """
+    d = [y - x for x, y in zip(reference, other)]
+    n = len(d)
+    mean_d = sum(d) / n
+    return mean_d, math.sqrt(sum((x - mean_d) ** 2 for x in d) / (n - 1) / n) if n > 1 else math.nan
+
+
 def paired_rows(reference, other):
     """One dict per tau* found in both: n beds, mean q* of each, ratio of means, paired difference
     over its standard error, per-bed ratios, wall and grain-sub-step ratios, pocket median shift.
@@ -64,10 +79,8 @@ def paired_rows(reference, other):
         b = [other[tau][s] for s in seeds]
         qa = [r["q_star"] for r in a]
         qb = [r["q_star"] for r in b]
-        d = [y - x for x, y in zip(qa, qb)]
         n = len(seeds)
-        mean_d = sum(d) / n
-        se = math.sqrt(sum((x - mean_d) ** 2 for x in d) / (n - 1) / n) if n > 1 else math.nan
+        mean_d, se = paired_difference(qa, qb)
         timed = [(x["wall_s"], y["wall_s"]) for x, y in zip(a, b)
                  if math.isfinite(x["wall_s"]) and math.isfinite(y["wall_s"])]
         shift = [y["pocket_median_d50"] - x["pocket_median_d50"] for x, y in zip(a, b)]

@@ -45,6 +45,7 @@ from tests.test_integrator import (  # noqa: E402  (the analytic scenes, not cop
     single_grain,
 )
 from _results import RESULTS, write_rows  # noqa: E402  (benchmarks/ is on the path)
+from paired import paired_difference  # noqa: E402
 
 
 def timed(fn):
@@ -117,12 +118,11 @@ def window_values(spin_wall, pieces, n):
 
 
 def paired_stats(values, reference):
-    """Mean and standard error (from the spread over the beds) of the per-bed ``values - reference``."""
-    d = np.asarray(values, dtype=float) - np.asarray(reference, dtype=float)
-    d = d[np.isfinite(d)]
-    if d.size == 0:
+    """:func:`paired.paired_difference` of ``values`` against ``reference`` over the beds where both are finite."""
+    keep = np.isfinite(values) & np.isfinite(reference)
+    if not keep.any():
         return math.nan, math.nan
-    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+    return paired_difference(np.asarray(reference)[keep].tolist(), np.asarray(values)[keep].tolist())
 
 
 def scene_rows(quick, seeds):

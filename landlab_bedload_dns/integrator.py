@@ -913,6 +913,28 @@ def find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width):
 
 
 @njit_uncounted
+def trial_event(i, st, x0, v0, d0, ca, cb, h, t_rem, target, cand, ncand, pos, gconst, par, length, width, traj,
+                traj_i, stamp):
+    """:func:`find_event` at the end of a trial step ``h`` from ``(x0, v0)`` (rates ``d0``, :func:`initial_rate`).
+
+    The overlaps are tested at the position alone (:func:`position_from`);
+    the trial velocity, and the force it takes, is worked out only where none
+    shows and a support's normal force is to be tested.  Returns ``(code,
+    partner, min_gap, target_gap, x, v)``: ``v`` is the trial velocity where
+    it was worked out, else ``v0`` (past an overlap, and for a free grain,
+    whose tests need none; its position equals :func:`integrate_from`'s).
+    """
+    x = position_from(i, st, x0, v0, d0, ca, cb, h, pos, gconst, par, length, width)
+    code, partner, gap, target_gap = find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj,
+                                                  traj_i, stamp, t_rem, target)
+    v = v0
+    if code == 0 and st != FREE:
+        x, v = integrate_from(i, st, x0, v0, d0, ca, cb, h, pos, gconst, par, length, width)
+        code, partner = find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width)
+    return code, partner, gap, target_gap, x, v
+
+
+@njit_uncounted
 def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
     """Signed distance to event ``code`` (with ``partner``): >= 0 before it, < 0 past it.
 
@@ -985,16 +1007,11 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
                 s = 0.5 * (lo + hi)
         else:
             s = 0.5 * (lo + hi)
-        # the position first: a trial past an impact needs no velocity, and a free grain's is worked out
-        # once, at the fraction the search ends with (the same numbers as integrate_from's)
-        xm = position_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
+        # (a free grain's velocity is worked out once, at the fraction the search ends with)
         t_m = (1.0 - s) * t_left
-        c_m, p_m, g_m, g_target = find_overlap(i, xm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                               traj, traj_i, stamp, t_m, partner if code == _IMPACT else -1)
-        vm = v0
-        if c_m == 0 and st != FREE:
-            xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s * t_left, pos, gconst, par, length, width)
-            c_m, p_m = find_contact_loss(i, st, xm, vm, ca, cb, pos, gconst, par, length, width)
+        c_m, p_m, g_m, g_target, xm, vm = trial_event(i, st, x0, v0, d0, ca, cb, s * t_left, t_m,
+                                                      partner if code == _IMPACT else -1, cand, ncand, pos, gconst,
+                                                      par, length, width, traj, traj_i, stamp)
         if c_m == 0:
             lo = s
             xl, vl = xm, vm
@@ -1792,12 +1809,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         xl, vl = x0, v0
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
-        xm = position_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
-        c_m, p_m, g_m, _ = find_overlap(i, xm, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                        traj, traj_i, stamp, (1.0 - s_min) * t_left, -1)
-        if c_m == 0 and st != FREE:
-            xm, vm = integrate_from(i, st, x0, v0, d0, ca, cb, s_min * t_left, pos, gconst, par, length, width)
-            c_m, p_m = find_contact_loss(i, st, xm, vm, ca, cb, pos, gconst, par, length, width)
+        c_m, p_m, _, _, _, _ = trial_event(i, st, x0, v0, d0, ca, cb, s_min * t_left, (1.0 - s_min) * t_left, -1,
+                                           cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
