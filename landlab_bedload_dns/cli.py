@@ -82,7 +82,7 @@ def _bed(args):
     return 0
 
 
-_SCRIPTS = {"validation", "paired", "spinup", "drag_by_speed", "pocket_classes"}
+_SCRIPTS = {"validation", "paired", "spinup", "drag_by_speed", "pocket_classes", "speed_by_state"}
 
 
 def benchmark_dir():

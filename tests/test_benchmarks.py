@@ -130,3 +130,19 @@ def test_pocket_classes_statistics_of_a_constructed_bed():
     # a class of nine grains is left out, one of ten is kept
     assert len(pockets.class_stats(angle[2:], rel[2:], expo, np.repeat(centres, 3), edges)) == centres.size - 1
     assert len(pockets.class_stats(angle[1:], rel[1:], expo, np.repeat(centres, 3), edges)) == centres.size
+
+
+def test_speed_by_state_sums_the_visible_grains_of_each_state():
+    """benchmarks/speed_by_state.py: only grains faster than 0.1 u* count, each under its own state; FLvB's
+    11.5 (u* - 0.7 u*c) at tau* = 0.1 with tau*c = 0.047 is 11.5 (1 - 0.7 sqrt(0.47)) = 5.9812 u*."""
+    from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
+
+    by_state = _script("speed_by_state")
+    u_star = 0.05
+    u = np.array([[0.2, 0.004, 0.05, 0.3], [0.1, 0.02, 0.5, 0.0]])
+    state = np.array([[FREE, FREE, ROLL1, REST], [FREE, ROLL2, ROLL2, ROLL1]])
+    out = by_state.speeds_by_state(u, state, u_star)
+    assert out["FREE"] == (pytest.approx(6.0), 2)          # (0.2 + 0.1) / 0.05; 0.004 is below 0.005
+    assert out["ROLL1"] == (pytest.approx(1.0), 1)
+    assert out["ROLL2"] == (pytest.approx(10.4), 2)        # (0.02 + 0.5) / 0.05
+    assert by_state.flvb(0.1) == pytest.approx(5.9812, abs=1e-4)

@@ -1,0 +1,75 @@
+"""Streamwise speed of the moving grains by contact state on the evolved reference beds (issue 4, grain velocity).
+
+Run: ``python benchmarks/speed_by_state.py [--shields 0.1 0.3] [--seed 1 2 3] [--no-fluid-feedback]``.
+
+Each bed (synthetic turbulence A = 1, the package's defaults otherwise) is spun up, then recorded
+every ``--every`` steps through the window.  Over the recorded grains faster than 0.1 u* (the
+package's "visible" grains), the mean streamwise velocity (in u*) and the share of each moving state
+(FREE: saltating; ROLL1 and ROLL2: on one or two stationary supports) is printed next to Fernandez
+Luque & van Beek's ``11.5 (u* - 0.7 u*c)`` with tau*c = 0.047.  Prints a Markdown table.
+"""
+
+import argparse
+import math
+
+import numpy as np
+
+from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.states import FREE, ROLL1, ROLL2
+
+STATES = {"FREE": FREE, "ROLL1": ROLL1, "ROLL2": ROLL2}
+
+
+def speeds_by_state(u, state, u_star, min_speed=0.1):
+    """Per moving state: ``(sum of u / u*, count)`` over the entries with ``u > min_speed u*``.
+
+    ``u`` and ``state`` are arrays of the same shape (records by grains).
+
+    Examples
+    --------
+    >>> u = np.array([[0.5, 0.01, 0.2], [0.3, 0.4, 0.0]])
+    >>> st = np.array([[FREE, FREE, ROLL1], [FREE, ROLL2, ROLL1]])
+    >>> {k: (round(s, 6), n) for k, (s, n) in speeds_by_state(u, st, 0.1).items()}
+    {'FREE': (8.0, 2), 'ROLL1': (2.0, 1), 'ROLL2': (4.0, 1)}
+    """
+    fast = u > min_speed * u_star
+    return {name: (float(u[fast & (state == code)].sum() / u_star), int((fast & (state == code)).sum()))
+            for name, code in STATES.items()}
+
+
+def flvb(shields, critical=0.047):
+    """Fernandez Luque & van Beek's grain velocity in u*: ``11.5 (1 - 0.7 sqrt(tau*c / tau*))``."""
+    return 11.5 * (1.0 - 0.7 * math.sqrt(critical / shields))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--shields", type=float, nargs="+", default=[0.1, 0.3])
+    p.add_argument("--seed", type=int, nargs="+", default=[1, 2, 3])
+    p.add_argument("--spinup", type=float, default=1.5)
+    p.add_argument("--duration", type=float, default=0.5)
+    p.add_argument("--every", type=int, default=10, help="steps between records")
+    p.add_argument("--fluid-feedback", action=argparse.BooleanOptionalAction, default=True)
+    args = p.parse_args(argv)
+    print(f"fluid_feedback={args.fluid_feedback}, beds {args.seed}, {args.spinup} s + {args.duration} s, A = 1\n")
+    print("| tau* | FLvB (u*) | " + " | ".join(f"{k} (u*) | {k} share" for k in STATES) + " |")
+    print("|---|---|" + "---|---|" * len(STATES))
+    for tau in args.shields:
+        total = {k: [0.0, 0] for k in STATES}
+        for seed in args.seed:
+            bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
+            patch = Patch(bed, shields=tau, turbulence="synthetic", amplitude=1.0, seed=seed,
+                          fluid_feedback=args.fluid_feedback)
+            patch.run(duration=args.spinup)
+            ds = patch.run(duration=args.duration, record_every=args.every).to_dataset()
+            for k, (s, n) in speeds_by_state(ds["velocity"].values[..., 0], ds["state"].values,
+                                             patch.shear_velocity).items():
+                total[k][0] += s
+                total[k][1] += n
+        n_all = max(1, sum(n for _, n in total.values()))
+        cells = " | ".join(f"{s / max(1, n):.2f} | {n / n_all:.0%}" for s, n in total.values())
+        print(f"| {tau:g} | {flvb(tau):.2f} | {cells} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
