@@ -1,6 +1,7 @@
 """Streamwise speed of the moving grains by contact state on the evolved reference beds (issue 4, grain velocity).
 
-Run: ``python benchmarks/speed_by_state.py [--shields 0.1 0.3] [--seed 1 2 3] [--no-fluid-feedback]``.
+Run: ``python benchmarks/speed_by_state.py [--shields 0.1 0.3] [--seed 1 2 3] [--no-fluid-feedback]
+[--critical-stokes 105]``.
 
 Each bed (synthetic turbulence A = 1, the package's defaults otherwise) is spun up, then recorded
 every ``--every`` steps through the window.  Over the recorded grains faster than 0.1 u* (the
@@ -50,16 +51,19 @@ def main(argv=None):
     p.add_argument("--duration", type=float, default=0.5)
     p.add_argument("--every", type=int, default=10, help="steps between records")
     p.add_argument("--fluid-feedback", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--critical-stokes", type=float, default=None, help="St_c (the package's default if left out)")
     args = p.parse_args(argv)
-    print(f"fluid_feedback={args.fluid_feedback}, beds {args.seed}, {args.spinup} s + {args.duration} s, A = 1\n")
+    options = {"fluid_feedback": args.fluid_feedback}
+    if args.critical_stokes is not None:
+        options["critical_stokes"] = args.critical_stokes
+    print(f"{options}, beds {args.seed}, {args.spinup} s + {args.duration} s, A = 1\n")
     print("| tau* | FLvB (u*) | " + " | ".join(f"{k} (u*) | {k} share" for k in STATES) + " |")
     print("|---|---|" + "---|---|" * len(STATES))
     for tau in args.shields:
         total = {k: [0.0, 0] for k in STATES}
         for seed in args.seed:
             bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-            patch = Patch(bed, shields=tau, turbulence="synthetic", amplitude=1.0, seed=seed,
-                          fluid_feedback=args.fluid_feedback)
+            patch = Patch(bed, shields=tau, turbulence="synthetic", amplitude=1.0, seed=seed, **options)
             patch.run(duration=args.spinup)
             ds = patch.run(duration=args.duration, record_every=args.every).to_dataset()
             for k, (s, n) in speeds_by_state(ds["velocity"].values[..., 0], ds["state"].values,
