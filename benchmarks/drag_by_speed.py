@@ -14,9 +14,9 @@ import argparse
 
 import numpy as np
 
-from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns import integrator as kern
 from landlab_bedload_dns.options import P_FB_FLOOR, P_GX, P_RHO, P_RHO_S, P_ZD
+from _scene import reference_patch  # (benchmarks/ is on the path)
 
 EDGES = (0.0, 0.02, 0.1, 0.5, 1.0, 2.0, 4.0, np.inf)     # grain speed, in u*
 
@@ -48,9 +48,8 @@ def main(argv=None):
     drag, flux, count = np.zeros(k), np.zeros(k), np.zeros(k)
     samples = 0
     for seed in args.seed:
-        bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-        patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=1.0, seed=seed,
-                      fluid_feedback=True, track_spin=True, feedback_min_speed=args.min_speed)
+        patch = reference_patch(seed, args.shields, fluid_feedback=True, track_spin=True,
+                                feedback_min_speed=args.min_speed)
         patch.run(duration=0.3)
         for _ in range(40):
             patch.run(duration=0.005)

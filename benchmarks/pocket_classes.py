@@ -13,7 +13,8 @@ import argparse
 
 import numpy as np
 
-from landlab_bedload_dns import GrainBed, Patch
+from _scene import reference_patch  # (benchmarks/ is on the path)
+
 
 
 def class_stats(angle, rel, expo, rel_e, edges, min_grains=10):
@@ -56,9 +57,9 @@ def main(argv=None):
     args = p.parse_args(argv)
     beds = []
     for seed in args.seed:
-        bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-        res = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=1.0, seed=seed).run(
-            duration=args.duration, spinup=args.spinup)
+        patch = reference_patch(seed, args.shields)
+        res = patch.run(duration=args.duration, spinup=args.spinup)
+        bed = patch.bed
         beds.append((res.pocket_angles, res.pocket_angle_diameters / bed.d50, res.exposure_factors,
                      res.exposure_diameters / bed.d50))
         edges = res.class_edges

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.states import FREE, ROLL1, ROLL2
+from _scene import reference_patch  # (benchmarks/ is on the path)
 
 STATES = {"FREE": FREE, "ROLL1": ROLL1, "ROLL2": ROLL2}
 
@@ -62,8 +62,7 @@ def main(argv=None):
     for tau in args.shields:
         total = {k: [0.0, 0] for k in STATES}
         for seed in args.seed:
-            bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-            patch = Patch(bed, shields=tau, turbulence="synthetic", amplitude=1.0, seed=seed, **options)
+            patch = reference_patch(seed, tau, **options)
             patch.run(duration=args.spinup)
             ds = patch.run(duration=args.duration, record_every=args.every).to_dataset()
             for k, (s, n) in speeds_by_state(ds["velocity"].values[..., 0], ds["state"].values,

@@ -16,9 +16,9 @@ import pathlib
 
 import numpy as np
 
-from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.options import PhysicsOptions
 from _results import refuse_other_columns  # (benchmarks/ is on the path)
+from _scene import reference_patch
 
 FIELDS = ["shields", "amplitude", "seed", "block_start", "block_end", "q_star", "gust_factor", "fluid_feedback",
           "track_spin", "ks_over_d50"]
@@ -54,9 +54,8 @@ def main(argv=None):
     if args.out is not None:
         refuse_other_columns(args.out, FIELDS)
     for seed in args.seed:
-        bed = GrainBed.deposit(length=0.2, width=0.1, d50=0.005, sigma_phi=0.5, layers=4, seed=seed)
-        patch = Patch(bed, shields=args.shields, turbulence="synthetic", amplitude=args.amplitude, seed=seed,
-                      fluid_feedback=args.fluid_feedback, track_spin=args.track_spin, ks_over_d50=args.ks)
+        patch = reference_patch(seed, args.shields, args.amplitude, fluid_feedback=args.fluid_feedback,
+                                track_spin=args.track_spin, ks_over_d50=args.ks)
         q_b, g_b = blocks(patch, args.duration, args.block)
         for b, (q, g) in enumerate(zip(q_b, g_b)):
             rows.append({"shields": args.shields, "amplitude": args.amplitude, "seed": seed,

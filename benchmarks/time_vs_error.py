@@ -34,7 +34,7 @@ from scipy.optimize import brentq
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from landlab_bedload_dns import GrainBed, Patch  # noqa: E402
+from landlab_bedload_dns import Patch  # noqa: E402
 from tests.test_integrator import (  # noqa: E402  (the analytic scenes, not copied)
     G,
     NU,
@@ -45,6 +45,7 @@ from tests.test_integrator import (  # noqa: E402  (the analytic scenes, not cop
     single_grain,
 )
 from _results import RESULTS, write_rows  # noqa: E402  (benchmarks/ is on the path)
+from _scene import reference_patch  # noqa: E402
 from paired import paired_difference  # noqa: E402
 
 
@@ -94,9 +95,7 @@ def scene_run(settings, size, seed, spinup, windows):
 
     Returns the wall time of each piece, its q* and the median pocket angle at its end.
     """
-    bed = GrainBed.deposit(length=size[0] * 0.005, width=size[1] * 0.005, d50=0.005, sigma_phi=0.5, layers=4,
-                           seed=seed)
-    patch = Patch(bed, shields=0.1, turbulence="synthetic", amplitude=1.0, seed=seed, **settings)
+    patch = reference_patch(seed, 0.1, size=size, **settings)
     _, spin_wall = timed(lambda: patch.run(duration=spinup))
     pieces = []
     for w in np.diff(np.concatenate([[0.0], windows])):
