@@ -97,7 +97,7 @@ def _bench(args):
 
     folder = benchmark_dir()
     # validation.py (a sweep), paired.py (its comparison) and the studies of the validation's runs
-    # (spinup.py, drag_by_speed.py, pocket_classes.py) take their own arguments: run them as scripts
+    # (spinup.py, drag_by_speed.py, pocket_classes.py, speed_by_state.py) take their own arguments: run them as scripts
     available = (sorted(p.stem for p in folder.glob("*.py")
                         if p.stem not in _SCRIPTS and not p.stem.startswith("_")) if folder.is_dir() else [])
     if not available:
