@@ -76,7 +76,7 @@ def patch_rows(quick):
         extra = res_all.diagnostics["rest_retests"] - res0.diagnostics["rest_retests"]
         t_test = max(wall_all - wall0, 0.0) / max(extra, 1)
         q = copy.deepcopy(spun)
-        n_refresh = int(round(window / q.dt)) // q.options.flow_update_steps
+        n_refresh = int(round(window / q.dt)) // q.flow_update_steps
         t0 = time.perf_counter()
         for _ in range(n_refresh):
             q._update_flow()

@@ -13,9 +13,11 @@ tables, writes ``benchmarks/results/time_vs_error.csv`` and the Pareto plot
    synthetic turbulence) on several beds (seeds: bed and record), each run spun up 1.5 s from its
    deposition (the bed takes about a second to reach steady transport: ``benchmarks/spinup.py``).
    Chaotic realisations of one bed part within a fraction of a second, so no single run is a
-   reference for another; each variant (one setting of the defaults changed) is judged by its mean
-   over the beds against the mean of converged runs of the same beds (0.5 ms step, sub-step
-   fraction 0.025, every grain on the fastest grain's sub-steps, 2 s window), with the standard
+   reference for another; each variant (one setting of the defaults changed: the step, the flow's
+   refresh interval, the sub-step fraction and rates, the patch) is judged by its mean
+   over the beds against the mean of converged runs of the same beds (0.5 ms step, the flow refreshed
+   at every step, sub-step fraction 0.025, every grain on the fastest grain's sub-steps, 2 s window),
+   with the standard
    error of the paired per-bed differences, next to the rms error of a single run (the scatter of
    realisations included) and the wall time.  The windows 0.5, 1 and 2 s are the starts of one
    run with the defaults.
@@ -76,13 +78,16 @@ def analytic_rows(steps):
 
 
 # the reference scene's settings: the package's defaults, and the converged run every variant is judged against
-DEFAULTS = {"dt": 1e-3, "substep_fraction": 0.05, "substep_rates": "two_rate"}
-CONVERGED = {"dt": 5e-4, "substep_fraction": 0.025, "substep_rates": "shared"}
+DEFAULTS = {"dt": 1e-3, "substep_fraction": 0.05, "substep_rates": "two_rate", "flow_update_interval": 0.01}
+# (the flow refreshed at every step of the converged run)
+CONVERGED = {"dt": 5e-4, "substep_fraction": 0.025, "substep_rates": "shared", "flow_update_interval": 5e-4}
 # (label, settings, patch in D50): every variant changes one thing of the defaults
 VARIANTS = [
     ("defaults", {}, (40, 20)),
     ("dt 2 ms", {"dt": 2e-3}, (40, 20)),
     ("dt 0.5 ms", {"dt": 5e-4}, (40, 20)),
+    ("refresh 20 ms", {"flow_update_interval": 0.02}, (40, 20)),
+    ("refresh 5 ms", {"flow_update_interval": 0.005}, (40, 20)),
     ("c 0.1", {"substep_fraction": 0.1}, (40, 20)),
     ("c 0.2", {"substep_fraction": 0.2}, (40, 20)),
     ("shared rates", {"substep_rates": "shared"}, (40, 20)),
@@ -136,7 +141,7 @@ def scene_rows(quick, seeds):
     spinup = 0.05 if quick else 1.5
     windows = [0.05, 0.1] if quick else [0.5, 1.0, 2.0]
     long_window = windows[-1]
-    variants = [VARIANTS[0], VARIANTS[3]] if quick else VARIANTS
+    variants = [v for v in VARIANTS if v[0] in ("defaults", "c 0.1")] if quick else VARIANTS
     size_ref = (20, 10) if quick else (40, 20)
     for settings in (CONVERGED, DEFAULTS):        # compile the log-law kernels outside the timings
         scene_run(settings, (20, 10), seeds[0], 0.002, [0.002])
@@ -145,7 +150,8 @@ def scene_rows(quick, seeds):
     m_ref = np.array([ref[s]["median"] for s in seeds])
     q_mean = float(q_ref.mean())
     rows = [{"case": "reference scene", "variant": "converged", "converged": True, "beds": len(seeds),
-             "dt_ms": 1e3 * CONVERGED["dt"], "substep_fraction": CONVERGED["substep_fraction"],
+             "dt_ms": 1e3 * CONVERGED["dt"], "refresh_ms": 1e3 * CONVERGED["flow_update_interval"],
+             "substep_fraction": CONVERGED["substep_fraction"],
              "substep_rates": CONVERGED["substep_rates"], "patch": f"{size_ref[0]}x{size_ref[1]}",
              "window_s": long_window, "spinup_s": spinup, "q_star": q_mean, "q_bias": 0.0, "q_bias_se": 0.0,
              "q_single_rms": float(np.sqrt(np.mean((q_ref / q_mean - 1.0) ** 2))), "median": float(np.nanmean(m_ref)),
@@ -167,7 +173,8 @@ def scene_rows(quick, seeds):
             shift, shift_se = paired_stats(m, m_ref)
             window = vals[seeds[0]]["window_s"]
             rows.append({"case": "reference scene", "variant": label, "converged": False, "beds": len(seeds),
-                         "dt_ms": 1e3 * settings["dt"], "substep_fraction": settings["substep_fraction"],
+                         "dt_ms": 1e3 * settings["dt"], "refresh_ms": 1e3 * settings["flow_update_interval"],
+                         "substep_fraction": settings["substep_fraction"],
                          "substep_rates": settings["substep_rates"], "patch": f"{size[0]}x{size[1]}",
                          "window_s": window, "spinup_s": spinup, "q_star": float(q.mean()),
                          "q_bias": bias / q_mean, "q_bias_se": bias_se / q_mean,
@@ -229,12 +236,12 @@ def main(argv=None):
     seeds = [1, 2] if args.quick else list(args.seeds)
     scene = scene_rows(args.quick, seeds)
     print()
-    print("| variant | step (ms) | c | sub-step rates | patch (D50) | window (s) | q* (mean) | q* bias (rel.) +- s.e. | "
+    print("| variant | step (ms) | refresh (ms) | c | sub-step rates | patch (D50) | window (s) | q* (mean) | q* bias (rel.) +- s.e. | "
           "q* rms of one run (rel.) | median pocket angle | shift (deg) +- s.e. | wall per run (s) | "
           "simulated s / wall s | grain-sub-steps |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in scene:
-        print(f"| {r['variant']} | {r['dt_ms']:g} | {r['substep_fraction']:g} | {r['substep_rates']} | {r['patch']} | "
+        print(f"| {r['variant']} | {r['dt_ms']:g} | {r['refresh_ms']:g} | {r['substep_fraction']:g} | {r['substep_rates']} | {r['patch']} | "
               f"{r['window_s']:g} | {r['q_star']:.4f} | {r['q_bias']:+.3f} +- {r['q_bias_se']:.3f} | "
               f"{r['q_single_rms']:.2f} | {r['median']:.1f} | {r['median_shift']:+.1f} +- {r['median_shift_se']:.1f} | "
               f"{r['wall_s']:.1f} | {r['sim_per_wall']:.3f} | {r['grain_substeps']:.3g} |", flush=True)

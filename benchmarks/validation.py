@@ -32,7 +32,7 @@ FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d5
           "stick_moving", "visible_grain_velocity", "settled", "moving_contacts", "waited_substeps",
           "impact_friction", "substep_rates", "substep_fraction", "fluid_feedback", "moving_drag_fraction",
           "critical_stokes", "mode", "track_spin", "flow_update_steps", "lift_coefficient",
-          "feedback_min_speed"]
+          "feedback_min_speed", "flow_update_interval"]
 
 
 def run_one(args, shields, amplitude, turbulence):
@@ -44,7 +44,7 @@ def run_one(args, shields, amplitude, turbulence):
                 impact_friction=args.impact_friction, substep_rates=args.substep_rates,
                 substep_fraction=args.substep_fraction, fluid_feedback=args.fluid_feedback,
                 critical_stokes=args.critical_stokes, mode=args.mode, track_spin=args.track_spin,
-                flow_update_steps=args.flow_update_steps, lift=args.lift, lift_coefficient=args.lift_coefficient,
+                flow_update_interval=args.flow_update_interval, lift=args.lift, lift_coefficient=args.lift_coefficient,
                 feedback_min_speed=args.feedback_min_speed)
     patch = Patch(bed, shields=shields, turbulence=turbulence, amplitude=amplitude, dt=args.dt, seed=args.seed,
                   **opts)
@@ -72,9 +72,9 @@ def run_one(args, shields, amplitude, turbulence):
             "impact_friction": args.impact_friction, "substep_rates": args.substep_rates,
             "substep_fraction": args.substep_fraction, "fluid_feedback": args.fluid_feedback,
             "moving_drag_fraction": res.moving_drag_fraction, "critical_stokes": args.critical_stokes,
-            "mode": args.mode, "track_spin": patch.options.track_spin, "flow_update_steps": args.flow_update_steps,
+            "mode": args.mode, "track_spin": patch.options.track_spin, "flow_update_steps": patch.flow_update_steps,
             "lift_coefficient": args.lift_coefficient if args.lift else 0.0,
-            "feedback_min_speed": args.feedback_min_speed}
+            "feedback_min_speed": args.feedback_min_speed, "flow_update_interval": args.flow_update_interval}
 
 
 def main(argv=None):
@@ -119,8 +119,9 @@ def main(argv=None):
     p.add_argument("--track-spin", action=argparse.BooleanOptionalAction, default=None,
                    help="PhysicsOptions.track_spin: free grains keep their spin; landings keep angular momentum "
                         "(neither flag: where it applies, the default)")
-    p.add_argument("--flow-update-steps", type=int, default=PhysicsOptions.flow_update_steps,
-                   help="PhysicsOptions.flow_update_steps: steps between updates of the datum and the bed's sheltering")
+    p.add_argument("--flow-update-interval", type=float, default=PhysicsOptions.flow_update_interval,
+                   help="PhysicsOptions.flow_update_interval: s between updates of the datum and the bed's sheltering "
+                        "(a whole number of steps; until 2026-12-18 --flow-update-steps, 10 steps)")
     p.add_argument("--lift", action="store_true",
                    help="PhysicsOptions.lift: the lift of Wiberg & Smith (1985) on exposed grains")
     p.add_argument("--lift-coefficient", type=float, default=PhysicsOptions.lift_coefficient,

@@ -111,9 +111,15 @@ class PhysicsOptions:
     advection_velocity : float
         ``Uc`` (m/s) of frozen turbulence; ``inf`` (default) applies the record
         uniformly over the patch.
-    flow_update_steps : int
-        Steps between updates of the datum, the exposure and the sheltering of
-        resting grains (moving grains update their sheltering every step).
+    flow_update_interval : float
+        Time (s) between updates of the datum, the exposure and the sheltering
+        of resting grains (moving grains update their sheltering every step),
+        rounded to a whole number of steps, at least one
+        (:attr:`.Patch.flow_update_steps`) [choice: 0.01 s, every 10 steps of
+        the default 1 ms; tied to time since 2026-12-18, so that a change of
+        step does not change the refresh: q* moves 3-5 % when the interval is
+        halved or doubled, and not measurably with the step at a fixed
+        interval, benchmarks/README.md "Run time against error"].
     uniform_flow : float
         Streamwise velocity (m/s) of a uniform flow acting on every moving
         grain (issue 3's scene; 0: still water).
@@ -226,7 +232,7 @@ class PhysicsOptions:
     shelter_decay: float = 2.0
     shelter_reach: float = 5.0
     advection_velocity: float = math.inf
-    flow_update_steps: int = 10
+    flow_update_interval: float = 0.01
     uniform_flow: float = 0.0
     fluid_feedback: bool = True
     feedback_min_speed: float = 0.1
@@ -271,8 +277,7 @@ class PhysicsOptions:
         if not self.advection_velocity > 0.0:
             raise ValueError(f"advection_velocity must be positive (inf: no advection), got "
                              f"{self.advection_velocity!r}")
-        if int(self.flow_update_steps) != self.flow_update_steps or self.flow_update_steps < 1:
-            raise ValueError(f"flow_update_steps must be a positive whole number, got {self.flow_update_steps!r}")
+        positive("flow_update_interval", self.flow_update_interval)
         finite("uniform_flow", self.uniform_flow)
         positive("feedback_relaxation", self.feedback_relaxation)
         non_negative("feedback_min_speed", self.feedback_min_speed)

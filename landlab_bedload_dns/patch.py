@@ -284,6 +284,23 @@ class Patch:
         raise ValueError(f"turbulence must be None, 'synthetic' or a TurbulenceRecord, got {turbulence!r}")
 
     @property
+    def flow_update_steps(self):
+        """Steps between refreshes of the datum and the resting grains' forcing.
+
+        The option ``flow_update_interval`` over ``dt``, rounded, at least one.
+
+        Examples
+        --------
+        >>> from landlab_bedload_dns import GrainBed, Patch
+        >>> bed = GrainBed.deposit(length=0.06, width=0.06, d50=0.005, layers=1, seed=1)
+        >>> Patch(bed, shields=0.05, dt=5e-4).flow_update_steps
+        20
+        >>> Patch(bed, shields=0.05, dt=3e-3).flow_update_steps
+        3
+        """
+        return max(1, int(round(self.options.flow_update_interval / self.dt)))
+
+    @property
     def datum(self):
         """Current log-law datum ``z_d`` (m); NaN without a log-law flow."""
         return float(self._par[P_ZD]) if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else math.nan
@@ -468,7 +485,7 @@ class Patch:
         nev = np.zeros(1, dtype=np.int64)
         n_frac = DEFAULT_CLASS_EDGES.size - 1
         series = np.zeros((total, _N_SERIES + n_frac))
-        update = self.options.flow_update_steps if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else total
+        update = self.flow_update_steps if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else total
         records = {"time": [], "position": [], "velocity": [], "state": [], "contacts": []}
         n_surface = []
         bar = tqdm(total=total, disable=not progress, desc="patch", unit="step")

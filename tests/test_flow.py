@@ -429,7 +429,7 @@ def test_surface_updated_where_grains_changed_equals_the_full_search():
     bed = GrainBed.deposit(length=16 * d50, width=12 * d50, d50=d50, sigma_phi=0.5, layers=3, seed=3)
     # refreshes far apart, so that grains leave the place they rested at by more than a radius; a scene
     # where some refreshes keep the datum (3 of the 8), so the incremental search is the one compared
-    patch = Patch(bed, shields=0.15, turbulence="synthetic", seed=3, flow_update_steps=100)
+    patch = Patch(bed, shields=0.15, turbulence="synthetic", seed=3, flow_update_interval=0.1)
     cells = patch._cells
     updates = 0
     for _ in range(8):

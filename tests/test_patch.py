@@ -69,10 +69,26 @@ def test_flux_is_the_volume_the_grains_carry(shields):
     (dict(moving_contacts="soft"), "moving_contacts"),
     (dict(track_spin=1), "track_spin"), (dict(track_spin=True, mode="slide"), "mode"),
     (dict(track_spin=True, impact_friction=0.5), "impact_friction"),
+    (dict(flow_update_interval=0.0), "flow_update_interval"),
+    (dict(flow_update_interval=float("inf")), "flow_update_interval"),
 ])
 def test_bad_options_name_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
         Patch(falling_grain(), **kwargs)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 5e-4, 2e-3])
+def test_flow_is_refreshed_at_the_same_times_whatever_the_step(dt):
+    """The datum and the resting grains' forcing are refreshed every ``flow_update_interval`` (10 ms) of
+    simulated time, so 0.1 s in two runs of 0.05 s refresh ten times at any of these steps."""
+    bed = GrainBed.deposit(length=0.06, width=0.06, d50=0.005, layers=1, seed=1)
+    patch = Patch(bed, shields=0.05, dt=dt)
+    times = []
+    refresh = patch._update_flow
+    patch._update_flow = lambda *a, **k: (times.append(patch.time), refresh(*a, **k))[1]
+    patch.run(duration=0.05)
+    patch.run(duration=0.05)
+    np.testing.assert_allclose(times, 0.01 * np.arange(1, 11), rtol=0, atol=1e-12)
 
 
 def test_run_rejects_bad_durations():
