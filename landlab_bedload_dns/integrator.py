@@ -1154,15 +1154,19 @@ def holding_range(i, x, centres, k, f_rest, gconst, par):
     (grown from the present ``D``, which passed).  Only well-conditioned
     triples count, and the ends are kept a relative 1e-9 inside, so every
     factor of the range passes the REST test, whose tolerance is 1e-9 of the
-    force.  ``(nan, nan)`` where no range is known, and in steady flow (``A = 0``),
-    where the factor moves only with ``fluid_feedback`` and the present one is
-    kept as before.
+    force.  ``(nan, nan)`` where no range is known, and where the factor cannot
+    move (steady flow, ``A = 0``, without ``fluid_feedback``), so that the
+    present one is kept as before.  With the feedback the factor of steady
+    flow moves with the moving grains' drag (:func:`update_factors`): without
+    the range every exposed resting grain was re-tested at nearly every step
+    while anything moved (1.1e6 tests per simulated second on the reference
+    bed at tau* = 0.02, where one pressed pair of grains kept moving).
     """
     f_now = gconst[i, G_FACTOR]
     if k < 3 or par[P_CL] > 0.0 or par[P_FLUID_ACC] > 0.0 or not (par[P_DRAG_ON] > 0.0 and
                                                                   gconst[i, G_EXPOSED] > 0.0):
         return math.nan, math.nan
-    if par[P_AMP] == 0.0:
+    if par[P_AMP] == 0.0 and not (par[P_FEEDBACK] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW):
         return math.nan, math.nan
     law = int(par[P_DRAG_LAW])
     if law != QUADRATIC_IN_FACTOR[0] and law != QUADRATIC_IN_FACTOR[1]:

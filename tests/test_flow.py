@@ -305,6 +305,7 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
         lo, hi = kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, g, par), g, par)
         assert lo <= 1.0 <= hi
         assert all(holds(i, x, k, f) for f in np.linspace(max(lo, -30.0), min(hi, 30.0), 41))
+        last = (i, x, k, centres.copy(), lo, hi)
         for end, outside in ((hi, 100.0), (lo, -100.0)):
             if np.isfinite(end) and not holds(i, x, k, outside):
                 found = flip(i, x, k, end, outside)
@@ -314,12 +315,18 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
                 assert abs(found - end) <= 1e-3 * abs(end)
                 ends += 1
     assert ends >= 10
-    # in steady flow (A = 0) no range is worked out: the factor stays 1
-    steady = Patch(small_bed(), shields=0.05, drag_law=drag_law)
-    assert steady.bed.state[i] == REST and steady._gconst[i, kern.G_EXPOSED] > 0
-    assert np.isnan(kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, steady._gconst,
-                                                                        steady._par), steady._gconst,
-                                       steady._par)[0])
+    # in steady flow (A = 0) without the fluid's feedback no range is worked out: the factor stays 1; with
+    # the feedback (the default) the factor moves with the moving grains' drag, and the range is the same
+    i, x, k, centres, lo, hi = last
+    for feedback in (False, True):
+        steady = Patch(small_bed(), shields=0.05, drag_law=drag_law, fluid_feedback=feedback)
+        assert steady.bed.state[i] == REST and steady._gconst[i, kern.G_EXPOSED] > 0
+        got = kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, steady._gconst, steady._par),
+                                 steady._gconst, steady._par)
+        if feedback:
+            assert got == (lo, hi)
+        else:
+            assert np.isnan(got[0]) and np.isnan(got[1])
 
 
 def test_critical_shields_after_a_run_does_not_reuse_the_kernels_forces():
