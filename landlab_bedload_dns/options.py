@@ -117,9 +117,10 @@ class PhysicsOptions:
         rounded to a whole number of steps, at least one
         (:attr:`.Patch.flow_update_steps`) [choice: 0.01 s, every 10 steps of
         the default 1 ms; tied to time since 2026-12-18, so that a change of
-        step does not change the refresh: q* moves 3-5 % when the interval is
-        halved or doubled, and not measurably with the step at a fixed
-        interval, benchmarks/README.md "Run time against error"].
+        step is not also a change of the refresh. On six beds at tau* = 0.1,
+        5 and 20 ms and a refresh at every step move q* by less than the
+        ensemble resolves (within 0.8 standard errors), and 5 ms costs
+        1.3x the wall time: benchmarks/README.md, "Run time against error"].
     uniform_flow : float
         Streamwise velocity (m/s) of a uniform flow acting on every moving
         grain (issue 3's scene; 0: still water).
