@@ -671,7 +671,8 @@ def meet_at_start(k, p, pos, vel, state, contacts, gconst, par, length, width):
 
 @njit_uncounted
 def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, supports, gconst, par, length, width,
-                  levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts):
+                  levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i, stamp, counts,
+                  dirty, dirty_list, ndirty, buf, r_max):
     """Safety net at the end of a sub-step: a grain that moved and overlaps another goes back to its start.
 
     Moving grains meet each other on their paths (:func:`path_point`), but a
@@ -686,7 +687,9 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     round tests the grains put back in the round before (only they have
     moved since), the first one every grain that met another;
     ``check`` (two halves of at least ``n`` entries) holds those lists.
-    Returns the number of grains put back.
+    A grain put back that had come to rest in the sub-step moves again: the
+    grains resting on it are flagged for the REST test (``dirty``; ``buf`` a
+    work array of ``n`` entries).  Returns the number of grains put back.
     """
     n_undone = 0
     tol = 10.0 * _OVERLAP_EPS
@@ -719,6 +722,10 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
                     k = j
                 else:
                     continue
+                if state[k] == REST:
+                    # it came to rest in the sub-step, and grains may have come to rest on it since
+                    flag_dependents(k, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head,
+                                    nxt, buf, length, width, r_max)
                 move_to(k, (start[k, 0], start[k, 1], start[k, 2]), pos, length, width, levels, z0, head, nxt,
                         gclass, nbl, nbf)
                 state[k] = start_i[k, 0]
@@ -1751,13 +1758,14 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres,
-                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock):
+                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock, dirty, dirty_list, ndirty):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
     Events on the way are resolved in time order: other moving grains are met
     on their own paths through the sub-step (:func:`path_point`), ``margin``
     (m) being the farthest one can be from where it now stands.  The grain's
-    own path is recorded in ``traj`` as it goes.  ``clock``: :mod:`.costs`.
+    own path is recorded in ``traj`` as it goes.  ``clock``: :mod:`.costs`.  A grain jammed at rest is
+    queued for the REST test of the next step (``dirty``).
     """
     lap(clock, PH_INTEGRATION)
     t_left = t_left0
@@ -1866,6 +1874,10 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
             k = stationary_touching(i, x, cand, ncand, pos, gconst, state, length, width, ids, centres, rsum)
             if stalls > 1:
                 come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par)
+                # (it rests without passing the REST test: no factor is known to hold it, and the test of the
+                # next step decides, as it would with every resting grain tested)
+                forget_tested_range(i, gconst)
+                mark_dirty(i, dirty, dirty_list, ndirty)
                 new = REST
             else:
                 new = choose_moving_motion(i, x, (0.0, 0.0, 0.0), ids, k, m0, pos, gconst, state, contacts, vel,
@@ -2086,27 +2098,67 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
 @njit(cache=True)
 def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                    buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max):
-    """REST test of every flagged grain; the ones that fail start moving from rest."""
+    """REST test of every flagged grain; the ones that fail start moving from rest.
+
+    A grain that fails flags the grains resting on it, and those are tested
+    within the same call, round after round, until no test fails.  A support
+    that leaves only shrinks the forces the others can balance, so which
+    grains fail does not depend on the order of the tests: only on the
+    flagged grains and the bed (the grains left unflagged are held, by the
+    range they withstood).  The failing grains then start moving in the order
+    of their ids, each on the supports that still stand at the end.  (Until
+    2026-12-18 a flagged dependant was tested in the same call only if it came
+    later in the queue, else at the next step.)
+    """
     m = supports.shape[1]
     centres = np.empty((m, 3))
     rsum = np.empty(m)
     ids = np.empty(m, dtype=np.int64)
     forces = np.empty(m)
-    n = ndirty[0]
-    for q in range(n):
-        i = dirty_list[q]
-        dirty[i] = False
-        if state[i] != REST:
-            continue
-        counts[C_RETESTS] += 1
+    failed = np.empty(pos.shape[0], dtype=np.int64)
+    n_failed = 0
+    while ndirty[0] > 0:
+        n = ndirty[0]
+        for q in range(n):
+            i = dirty_list[q]
+            dirty[i] = False
+            if state[i] != REST:
+                continue
+            counts[C_RETESTS] += 1
+            x = (pos[i, 0], pos[i, 1], pos[i, 2])
+            k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
+            f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+            st, _, _ = quasi_static_motion(x, centres, rsum, k, f, forces)
+            if st == REST or st < 0:
+                for s in range(m):
+                    supports[i, s] = ids[s] if s < k else -1
+                widen_to_holding_range(i, x, centres, k, f, gconst, par)
+                continue
+            # it leaves: no longer a support of the grains on it (its motion is chosen below)
+            state[i] = FREE
+            failed[n_failed] = i
+            n_failed += 1
+            flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
+                            buf, length, width, r_max)
+        # the grains flagged in this round make the next
+        k = 0
+        for q in range(n, ndirty[0]):
+            dirty_list[k] = dirty_list[q]
+            k += 1
+        ndirty[0] = k
+    order = np.sort(failed[:n_failed])
+    for q in range(n_failed):
+        i = order[q]
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
         k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, k, f, forces)
         if st == REST or st < 0:
+            # (fewer supports cannot hold it where more did not; a jammed, degenerate scene stays put)
+            state[i] = REST
             for s in range(m):
                 supports[i, s] = ids[s] if s < k else -1
-            widen_to_holding_range(i, x, centres, k, f, gconst, par)
+            forget_tested_range(i, gconst)
             continue
         state[i] = st
         contacts[i, 0] = ids[a] if a >= 0 else -1
@@ -2117,14 +2169,6 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
         set_moving(i, True, moving, slot, nmov)
         log_event(events, nev, counts, t, i, REST, st, x, -1)
-        flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
-                        buf, length, width, r_max)
-    # grains flagged while this ran are kept for the next step
-    k = 0
-    for q in range(n, ndirty[0]):
-        dirty_list[k] = dirty_list[q]
-        k += 1
-    ndirty[0] = k
 
 
 # ------------------------------------------------------------------ forcing
@@ -2994,7 +3038,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
-                                     queue, qinfo, clock)
+                                     queue, qinfo, clock, dirty, dirty_list, ndirty)
                 if code != OK:
                     end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
                     return code, step, i
@@ -3004,7 +3048,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             if paths:
                 undo_overlaps(work, nm, start, start_i, pos, vel, state, contacts, supports, gconst, par, length,
                               width, levels, z0, head, nxt, gclass, nbl, nbf, cand, check, moving, slot, nmov, traj_i,
-                              stamp, counts)
+                              stamp, counts, dirty, dirty_list, ndirty, buf, r_max)
                 # a moving grain that held still carried others for this sub-step only
                 for q in range(nmov[0]):
                     g = moving[q]

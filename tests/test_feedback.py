@@ -8,6 +8,7 @@ from scipy.integrate import quad
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.feedback import FB_BINS, stress_profile, velocity_ratio
+from landlab_bedload_dns.integrator import G_F_HI, G_F_LO
 
 TAU = 1.3          # Pa
 DZ = 5e-4          # m: bins of D50 / 10 for D50 = 5 mm
@@ -95,7 +96,11 @@ def test_feedback_changes_nothing_while_nothing_moves():
         runs.append((patch.bed.positions.copy(), patch._gconst.copy(), res.moving_series.max()))
     assert runs[0][2] == runs[1][2] == 0
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
-    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    # every per-grain constant but the factors a resting grain is known to withstand: with the feedback the
+    # factor of steady flow can move, so the REST test works out the whole range, without it only the factor 1
+    kept = np.ones(runs[0][1].shape[1], dtype=bool)
+    kept[[G_F_LO, G_F_HI]] = False
+    np.testing.assert_array_equal(runs[0][1][:, kept], runs[1][1][:, kept])
 
 
 def test_the_flow_loses_the_drag_of_grains_only_once_they_move_faster_than_the_least_speed():
