@@ -2100,53 +2100,42 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
                    buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max):
     """REST test of every flagged grain; the ones that fail start moving from rest.
 
-    A grain that fails flags the grains resting on it, and those are tested
-    within the same call, round after round, until no test fails.  A support
-    that leaves only shrinks the forces the others can balance, so which
-    grains fail does not depend on the order of the tests: only on the
-    flagged grains and the bed (the grains left unflagged are held, by the
-    range they withstood).  The failing grains then start moving in the order
-    of their ids, each on the supports that still stand at the end.  (Until
-    2026-12-18 a flagged dependant was tested in the same call only if it came
-    later in the queue, else at the next step.)
+    Every test sees the bed as the step found it, so which grains fail does
+    not depend on the order of the tests.  The failing grains then start
+    moving in the order of their ids, each on the supports that still stand,
+    and flag the grains resting on them for the test of the next step.  (Until
+    2026-12-18 a failing grain's dependant was tested in the same step if it
+    came later in the queue, else at the next step.)
     """
     m = supports.shape[1]
     centres = np.empty((m, 3))
     rsum = np.empty(m)
     ids = np.empty(m, dtype=np.int64)
     forces = np.empty(m)
-    failed = np.empty(pos.shape[0], dtype=np.int64)
+    n = ndirty[0]
+    failed = np.empty(n, dtype=np.int64)
     n_failed = 0
-    while ndirty[0] > 0:
-        n = ndirty[0]
-        for q in range(n):
-            i = dirty_list[q]
-            dirty[i] = False
-            if state[i] != REST:
-                continue
-            counts[C_RETESTS] += 1
-            x = (pos[i, 0], pos[i, 1], pos[i, 2])
-            k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
-            f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
-            st, _, _ = quasi_static_motion(x, centres, rsum, k, f, forces)
-            if st == REST or st < 0:
-                for s in range(m):
-                    supports[i, s] = ids[s] if s < k else -1
-                widen_to_holding_range(i, x, centres, k, f, gconst, par)
-                continue
-            # it leaves: no longer a support of the grains on it (its motion is chosen below)
-            state[i] = FREE
+    for q in range(n):
+        i = dirty_list[q]
+        dirty[i] = False
+        if state[i] != REST:
+            continue
+        counts[C_RETESTS] += 1
+        x = (pos[i, 0], pos[i, 1], pos[i, 2])
+        k = stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, centres, rsum)
+        f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
+        st, _, _ = quasi_static_motion(x, centres, rsum, k, f, forces)
+        if st == REST or st < 0:
+            for s in range(m):
+                supports[i, s] = ids[s] if s < k else -1
+            widen_to_holding_range(i, x, centres, k, f, gconst, par)
+        else:
             failed[n_failed] = i
             n_failed += 1
-            flag_dependents(i, pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head, nxt,
-                            buf, length, width, r_max)
-        # the grains flagged in this round make the next
-        k = 0
-        for q in range(n, ndirty[0]):
-            dirty_list[k] = dirty_list[q]
-            k += 1
-        ndirty[0] = k
+    ndirty[0] = 0
     order = np.sort(failed[:n_failed])
+    for q in range(n_failed):
+        state[order[q]] = FREE        # (leaving: none of them carries another from now on)
     for q in range(n_failed):
         i = order[q]
         x = (pos[i, 0], pos[i, 1], pos[i, 2])
@@ -2154,11 +2143,14 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, a, b = quasi_static_motion(x, centres, rsum, k, f, forces)
         if st == REST or st < 0:
-            # (fewer supports cannot hold it where more did not; a jammed, degenerate scene stays put)
+            # (fewer supports cannot hold it where more did not; a jammed, degenerate scene stays put,
+            # to be tested again at the next step)
             state[i] = REST
             for s in range(m):
                 supports[i, s] = ids[s] if s < k else -1
             forget_tested_range(i, gconst)
+            mark_dirty(i, dirty, dirty_list, ndirty)
+            order[q] = -1
             continue
         state[i] = st
         contacts[i, 0] = ids[a] if a >= 0 else -1
@@ -2169,6 +2161,10 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
         set_moving(i, True, moving, slot, nmov)
         log_event(events, nev, counts, t, i, REST, st, x, -1)
+    for q in range(n_failed):
+        if order[q] >= 0:
+            flag_dependents(order[q], pos, gconst, state, supports, dirty, dirty_list, ndirty, levels, z0, head,
+                            nxt, buf, length, width, r_max)
 
 
 # ------------------------------------------------------------------ forcing

@@ -146,3 +146,19 @@ def test_speed_by_state_sums_the_visible_grains_of_each_state():
     assert out["ROLL1"] == (pytest.approx(1.0), 1)
     assert out["ROLL2"] == (pytest.approx(10.4), 2)        # (0.02 + 0.5) / 0.05
     assert by_state.flvb(0.1) == pytest.approx(5.9812, abs=1e-4)
+
+
+def test_standing_share_counts_moving_states_that_stood_still_between_records():
+    """benchmarks/speed_by_state.py: a grain stands still when it travels less than 1e-3 sqrt(g D) per unit
+    time between two records (sqrt(9.81 * 0.005) = 0.2215 m/s: 2.215e-6 m in 10 ms), across the periodic
+    edge too; a grain that is resting at either record is not counted."""
+    from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
+
+    by_state = _script("speed_by_state")
+    x = np.zeros((2, 4, 3))
+    x[0, :, 0] = [0.1, 0.2, 0.0999999, 0.3]
+    x[1, :, 0] = [0.1 + 2.0e-6, 0.2 + 2.5e-6, 0.0 + 1.0e-7, 0.4]    # grain 2 wraps at x = 0.1: travels 2e-7
+    state = np.array([[FREE, ROLL1, ROLL2, REST], [FREE, ROLL1, ROLL2, ROLL2]])
+    share, by = by_state.standing_share(x, state, np.full(4, 0.005), 0.01, 0.1, 0.1)
+    assert share == pytest.approx(2.0 / 3.0)
+    assert by == {"FREE": 1.0, "ROLL1": 0.0, "ROLL2": 1.0}
