@@ -21,9 +21,10 @@ Two rules are exact to the last bit and pay where grains move, so they run at ta
   search (``isolated_free=False``: it goes through each sub-step with the others).  It pays most in
   a dilute cloud (``kernel.py``); in a patch it is a check per free grain and step.
 
-The first two are exact in intent; re-testing every resting grain also re-tests them in another order
-within a step, and a grain's start can change its neighbours' supports, so results then differ by
-more than round-off and are compared with the run's standard error.  The share of the run spent
+The first two are exact too: since 2026-12-18 every REST test of a step sees the bed as the step
+found it, so re-testing every resting grain, in another order, gives the same run to the last bit
+(before, a grain's start could change its neighbours' supports within the step, and the results
+differed by more than round-off).  The share of the run spent
 on the resting and buried bed is estimated from the cost of one REST test (from the every-step
 re-test run) times the re-tests done, plus the measured time of the flow refreshes.
 
