@@ -173,6 +173,7 @@ _LOSS = 3
 _BISECT_ITERS = 48
 _MAX_EVENTS = 16
 _OVERLAP_EPS = 1e-9    # relative to the grain radius: deeper is an impact
+_UNDO_EPS = 10.0 * _OVERLAP_EPS     # deeper, at the end of a sub-step, is put back (:func:`undo_overlaps`)
 # neighbour lists: room for this many entries a grain, and their skin in sub-step travels
 # (c D_min): per sub-step of the step, and on top
 _NB_ENTRIES = 64
@@ -692,7 +693,7 @@ def undo_overlaps(movers, n_movers, start, start_i, pos, vel, state, contacts, s
     work array of ``n`` entries).  Returns the number of grains put back.
     """
     n_undone = 0
-    tol = 10.0 * _OVERLAP_EPS
+    tol = _UNDO_EPS
     half = check.shape[0] // 2
     cur = 0
     n_cur = 0
@@ -768,10 +769,11 @@ def put_back(m, xm, t_m, pos, length, width, levels, z0, head, nxt, gclass, nbl,
 
 @njit_uncounted
 def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gconst, par, length, width, levels, z0,
-                  head, nxt, nbl, nbf, cand, traj, traj_i, stamp):
+                  head, nxt, nbl, nbf, cand, traj, traj_i, stamp, no_shift):
     """Whether grain ``m`` at ``xm`` overlaps no grain but ``other``, nor the floor.
 
-    Each grain stands where it is ``t_m`` before the sub-step ends.
+    Each grain stands where it is ``t_m`` before the sub-step ends; gaps count
+    from ``no_shift`` (an empty array: from zero).
     """
     r = gconst[m, G_R]
     reach = r * (1.0 + _TOUCH_TOL) + margin
@@ -784,7 +786,7 @@ def path_is_clear(m, xm, vm, t_m, other, margin, pos, vel, state, contacts, gcon
             k += 1
     nc = k
     code, _, _, _ = find_event(m, state[m], xm, vm, contacts[m, 0], contacts[m, 1], cand, nc, pos, gconst, par,
-                               length, width, traj, traj_i, stamp, t_m, -1)
+                               length, width, traj, traj_i, stamp, t_m, -1, no_shift)
     return code != _IMPACT and code != _FLOOR
 
 
@@ -827,6 +829,50 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
 
 # ------------------------------------------------------------------ events
 @njit_uncounted
+def _shift_of(j, shift):
+    return shift[j] if j < shift.shape[0] else 0.0
+
+
+@njit_uncounted
+def note_start_overlaps(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem,
+                        shift):
+    """Gaps to count the events of grain ``i`` from, where it starts a stretch at ``x`` (``shift``).
+
+    A pair of grains can be left overlapping by a little more than the
+    event tolerance (``1e-9`` of the radius) and less than the safety net's
+    (:func:`undo_overlaps`, ten times that), by a partner whose path ended
+    short of its prediction.  Counted from zero, every motion of either
+    grain, even away from the other, is then an impact at its very start,
+    and the pair stands still for good.  For a candidate ``j`` overlapping
+    so, that stands ``t_rem`` before the sub-step ends (it has not moved in
+    the sub-step, or holds still), ``shift[j]`` becomes ``gap + 1e-9``
+    (relative): the pair's impact is an overlap deeper than the one it
+    starts with.  Every other ``shift[j]`` of a candidate is 0: deeper
+    overlaps are left to the events and the safety net, and one with a
+    moving partner's path is an impact where the path meets it.  Returns
+    the deepest overlap given a shift (relative; 0 if none).
+    """
+    r = gconst[i, G_R]
+    deepest = 0.0
+    for q in range(ncand):
+        j = cand[q]
+        if j == i or j == ca or j == cb:
+            continue
+        shift[j] = 0.0
+        if has_path(j, traj_i, stamp):
+            if traj[path_stretch(j, t_rem, traj, traj_i), T_STATIC] <= 0.0:
+                continue
+            c = path_centre(j, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
+        else:
+            c = image_near(j, x, pos, length, width)
+        gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r
+        if -_UNDO_EPS < gap < -_OVERLAP_EPS:
+            shift[j] = gap + _OVERLAP_EPS
+            deepest = min(deepest, gap)
+    return -deepest
+
+
+@njit_uncounted
 def _deeper(j, gap, worst, code, partner):
     """Keep the smallest relative gap; one below the overlap tolerance makes ``j`` the impact partner."""
     if gap < worst:
@@ -839,7 +885,7 @@ def _deeper(j, gap, worst, code, partner):
 
 @njit_uncounted
 def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem,
-               target):
+               target, shift):
     """First kind of event at trial state ``(x, v)``, when ``t_rem`` of the sub-step is left.
 
     Moving grains are met where their own path puts them at that time
@@ -848,21 +894,24 @@ def find_event(i, st, x, v, ca, cb, cand, ncand, pos, gconst, par, length, width
     deepest overlap, so ``min_gap`` is its gap), the floor, or a contact loss
     (``partner`` 0 for ``ca``, 1 for ``cb``, 2 for both); ``min_gap`` is the
     smallest relative gap to grains that are not contacts, ``target_gap`` that
-    of grain ``target`` among them (NaN if it is not; -1: none asked).
+    of grain ``target`` among them (NaN if it is not; -1: none asked).  Gaps
+    are counted from ``shift`` (:func:`note_start_overlaps`).
     """
     code, partner, worst, target_gap = find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj,
-                                                    traj_i, stamp, t_rem, target)
+                                                    traj_i, stamp, t_rem, target, shift)
     if code == 0:
         code, partner = find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width)
     return code, partner, worst, target_gap
 
 
 @njit_uncounted
-def find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem, target):
+def find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem, target,
+                 shift):
     """The part of :func:`find_event` that needs only the position: an impact or the floor (code 0: neither).
 
     Trial points test it first: where it finds an event, their velocity
-    (and the force it takes) is not needed.
+    (and the force it takes) is not needed.  The gap to grain ``j`` is
+    counted from ``shift[j]`` (zero for ``j`` past its end).
     """
     r = gconst[i, G_R]
     code = 0
@@ -878,7 +927,7 @@ def find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, tra
             n_path += 1         # met on its path, below
             continue
         c = image_near(j, x, pos, length, width)
-        gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r
+        gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r - _shift_of(j, shift)
         if j == target:
             target_gap = gap
         worst, code, partner = _deeper(j, gap, worst, code, partner)
@@ -888,7 +937,7 @@ def find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, tra
             if j == i or j == ca or j == cb or traj_i[j, TI_STAMP] != stamp:
                 continue
             c = path_centre(j, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
-            gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r
+            gap = (norm(sub(x, c)) - r - gconst[j, G_R]) / r - _shift_of(j, shift)
             if j == target:
                 target_gap = gap
             worst, code, partner = _deeper(j, gap, worst, code, partner)
@@ -921,7 +970,7 @@ def find_contact_loss(i, st, x, v, ca, cb, pos, gconst, par, length, width):
 
 @njit_uncounted
 def trial_event(i, st, x0, v0, d0, ca, cb, h, t_rem, target, cand, ncand, pos, gconst, par, length, width, traj,
-                traj_i, stamp):
+                traj_i, stamp, shift):
     """:func:`find_event` at the end of a trial step ``h`` from ``(x0, v0)`` (rates ``d0``, :func:`initial_rate`).
 
     The overlaps are tested at the position alone (:func:`position_from`);
@@ -933,7 +982,7 @@ def trial_event(i, st, x0, v0, d0, ca, cb, h, t_rem, target, cand, ncand, pos, g
     """
     x = position_from(i, st, x0, v0, d0, ca, cb, h, pos, gconst, par, length, width)
     code, partner, gap, target_gap = find_overlap(i, x, ca, cb, cand, ncand, pos, gconst, par, length, width, traj,
-                                                  traj_i, stamp, t_rem, target)
+                                                  traj_i, stamp, t_rem, target, shift)
     v = v0
     if code == 0 and st != FREE:
         x, v = integrate_from(i, st, x0, v0, d0, ca, cb, h, pos, gconst, par, length, width)
@@ -942,10 +991,11 @@ def trial_event(i, st, x0, v0, d0, ca, cb, h, t_rem, target, cand, ncand, pos, g
 
 
 @njit_uncounted
-def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem):
+def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp, t_rem,
+                shift):
     """Signed distance to event ``code`` (with ``partner``): >= 0 before it, < 0 past it.
 
-    Impact and floor: the relative gap plus the overlap tolerance; contact
+    Impact and floor: the relative gap (from ``shift``) plus the overlap tolerance; contact
     loss: the normal force (N) of the contact(s) that lose it.
     """
     r = gconst[i, G_R]
@@ -954,7 +1004,7 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
             c = path_centre(partner, x, t_rem, pos, traj, traj_i, stamp, gconst, par, length, width)
         else:
             c = image_near(partner, x, pos, length, width)
-        return (norm(sub(x, c)) - r - gconst[partner, G_R]) / r + _OVERLAP_EPS
+        return (norm(sub(x, c)) - r - gconst[partner, G_R]) / r - _shift_of(partner, shift) + _OVERLAP_EPS
     if code == _FLOOR:
         return (x[2] - r) / r + _OVERLAP_EPS
     if st == ROLL1:
@@ -972,7 +1022,7 @@ def event_value(i, st, x, v, ca, cb, code, partner, pos, gconst, par, length, wi
 
 @njit_uncounted
 def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left, cand, ncand, pos, gconst, par,
-                 length, width, traj, traj_i, stamp):
+                 length, width, traj, traj_i, stamp, shift):
     """Largest event-free fraction ``lo`` of the step ``t_left``, and the event just past it.
 
     Trial steps start from ``(x0, v0)``, whose rates ``d0`` they share
@@ -992,12 +1042,12 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
     xl, vl = x0, v0
     gap_lo = 1.0
     f_lo = event_value(i, st, x0, v0, ca, cb, code, partner, pos, gconst, par, length, width,
-                       traj, traj_i, stamp, t_left)
+                       traj, traj_i, stamp, t_left, shift)
     if code == _IMPACT:
         f_hi = gap1 + _OVERLAP_EPS
     else:
         f_hi = event_value(i, st, x1, v1, ca, cb, code, partner, pos, gconst, par, length, width, traj, traj_i, stamp,
-                           0.0)
+                           0.0, shift)
     g_mag = math.sqrt(par[P_GX] ** 2 + par[P_GY] ** 2 + par[P_GZ] ** 2)
     weight = (par[P_RHO_S] - par[P_RHO]) * gconst[i, G_VOL] * g_mag + 1e-300
     side = 0
@@ -1018,7 +1068,7 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
         t_m = (1.0 - s) * t_left
         c_m, p_m, g_m, g_target, xm, vm = trial_event(i, st, x0, v0, d0, ca, cb, s * t_left, t_m,
                                                       partner if code == _IMPACT else -1, cand, ncand, pos, gconst,
-                                                      par, length, width, traj, traj_i, stamp)
+                                                      par, length, width, traj, traj_i, stamp, shift)
         if c_m == 0:
             lo = s
             xl, vl = xm, vm
@@ -1027,7 +1077,7 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
                 f_lo = g_target + _OVERLAP_EPS
             else:
                 f_lo = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
-                                   traj, traj_i, stamp, t_m)
+                                   traj, traj_i, stamp, t_m, shift)
             if side == -1:
                 f_hi *= 0.5
             side = -1
@@ -1036,7 +1086,7 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
             if c_m != code or p_m != partner:
                 code, partner = c_m, p_m
                 f_lo = event_value(i, st, xl, vl, ca, cb, code, partner, pos, gconst, par, length, width, traj,
-                                   traj_i, stamp, (1.0 - lo) * t_left)
+                                   traj_i, stamp, (1.0 - lo) * t_left, shift)
                 side = 0
             elif side == 1:
                 f_lo *= 0.5
@@ -1046,7 +1096,7 @@ def locate_event(i, st, x0, v0, d0, x1, v1, gap1, ca, cb, code, partner, t_left,
                 f_hi = g_m + _OVERLAP_EPS
             else:
                 f_hi = event_value(i, st, xm, vm, ca, cb, code, partner, pos, gconst, par, length, width,
-                                   traj, traj_i, stamp, t_m)
+                                   traj, traj_i, stamp, t_m, shift)
     if st == FREE and lo > 0.0:
         xl, vl = integrate_free(i, x0, v0, d0, lo * t_left, gconst, par)
     return lo, hi, xl, vl, gap_lo, code, partner
@@ -1758,14 +1808,15 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres,
-                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock, dirty, dirty_list, ndirty):
+                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock, dirty, dirty_list, ndirty, shift):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
     Events on the way are resolved in time order: other moving grains are met
     on their own paths through the sub-step (:func:`path_point`), ``margin``
     (m) being the farthest one can be from where it now stands.  The grain's
     own path is recorded in ``traj`` as it goes.  ``clock``: :mod:`.costs`.  A grain jammed at rest is
-    queued for the REST test of the next step (``dirty``).
+    queued for the REST test of the next step (``dirty``).  ``shift``: a work
+    array of a float per grain (:func:`note_start_overlaps`).
     """
     lap(clock, PH_INTEGRATION)
     t_left = t_left0
@@ -1804,7 +1855,16 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         ncand = neighbours(i, x0, reach, cand, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf)
         lap(clock, PH_EVENT_SEARCH)
         code, partner, gap, _ = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length, width,
-                                           traj, traj_i, stamp, 0.0, -1)
+                                           traj, traj_i, stamp, 0.0, -1, shift[:0])
+        if code != 0:
+            # an event counted from zero: count the gaps from where the stretch starts (shifts only
+            # remove events, so where there is none from zero there is none from them either)
+            overlap0 = note_start_overlaps(i, x0, ca, cb, cand, ncand, pos, gconst, par, length, width, traj,
+                                           traj_i, stamp, t_left, shift)
+            if overlap0 > 0.0:
+                fdiag[F_MAX_OVERLAP] = max(fdiag[F_MAX_OVERLAP], overlap0 * r)     # (gaps below count from shift)
+                code, partner, gap, _ = find_event(i, st, x1, v1, ca, cb, cand, ncand, pos, gconst, par, length,
+                                                   width, traj, traj_i, stamp, 0.0, -1, shift)
         if code == 0:
             lap(clock, PH_INTEGRATION)
             move_to(i, x1, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
@@ -1822,13 +1882,13 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         # an event already at the smallest fraction resolved needs no search
         s_min = 0.5**_BISECT_ITERS
         c_m, p_m, _, _, _, _ = trial_event(i, st, x0, v0, d0, ca, cb, s_min * t_left, (1.0 - s_min) * t_left, -1,
-                                           cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp)
+                                           cand, ncand, pos, gconst, par, length, width, traj, traj_i, stamp, shift)
         if c_m != 0:
             code, partner = c_m, p_m
         else:
             lo, hi, xl, vl, gap, code, partner = locate_event(i, st, x0, v0, d0, x1, v1, gap, ca, cb, code, partner,
                                                               t_left, cand, ncand, pos, gconst, par, length, width,
-                                                              traj, traj_i, stamp)
+                                                              traj, traj_i, stamp, shift)
         lap(clock, PH_EVENT_RESOLUTION)
         if lo == 0.0:
             counts[C_STALLED] += 1
@@ -1898,7 +1958,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
                                 nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i,
-                                stamp, queue, qinfo, fdiag):
+                                stamp, queue, qinfo, fdiag, shift[:0]):
             counts[C_WAITED] += 1
             break           # the partner moves away, or holds it: wait, the rest of this sub-step
         if is_stationary(state[i]):
@@ -1917,7 +1977,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
 @njit_uncounted
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
-                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo, fdiag):
+                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo, fdiag, no_shift):
     """Resolve the impact of moving grain ``i`` on grain ``m``, ``t_left`` before the sub-step ends (PHYSICS.md §4).
 
     A moving ``m`` is met where its path puts it at that time; if it has
@@ -1997,7 +2057,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
                     m_left = t_m
             elif m_left > t_m and path_is_clear(m, xm, vm, t_m, i, margin, pos, vel, state, contacts, gconst, par,
                                                 length, width, levels, z0, head, nxt, nbl, nbf, cand, traj, traj_i,
-                                                stamp):
+                                                stamp, no_shift):
                 # m has yet to get there: take it along its path to the impact, to go on from there
                 move_to(m, xm, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
                 m_left = t_m
@@ -2855,7 +2915,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
              np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64))
-    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS))
+    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.zeros(n))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
              np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
@@ -2878,7 +2938,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
     step_of, iso_list = borrowed(own_i[9]), borrowed(own_i[10])
-    pair_lam, rsum = borrowed(own_f[0]), borrowed(own_f[1])
+    pair_lam, rsum, shift = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2])
     pair_n, pair_k, centres, traj, start, step_x = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
     iso_path = borrowed(own_2[6])
@@ -3034,7 +3094,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
-                                     queue, qinfo, clock, dirty, dirty_list, ndirty)
+                                     queue, qinfo, clock, dirty, dirty_list, ndirty, shift)
                 if code != OK:
                     end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
                     return code, step, i

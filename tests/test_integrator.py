@@ -686,3 +686,23 @@ def test_a_moving_grain_holding_still_carries_a_rolling_grain_for_the_rest_of_th
     assert not kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)   # it holds still
     assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, -1)
     assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp + 1)   # a later sub-step
+
+
+@pytest.mark.parametrize("fixed", [False, True])
+def test_a_pair_left_overlapping_within_the_safety_net_moves_apart(fixed):
+    """Two grains side by side in x, overlapping by 3e-9 of the radius (deeper than an event, 1e-9, and
+    shallower than the safety net, 1e-8); no gravity, no drag.  Grain 0 moves along y, square to their
+    line of centres: nothing acts on it, so it flies straight on at its speed, whether the other is a
+    free grain at rest or a fixed one.  It is slow (0.1 mm/s), so that the pair still overlaps by more
+    than 1e-9 at the end of the first step.  (When events counted gaps from zero, its first motion was
+    an impact at its very start: it waited against the free grain, or stopped against the fixed one,
+    for good.)"""
+    d, u, duration = 0.005, 1e-4, 0.02
+    x0 = np.array([0.05, 0.05, 0.05])
+    overlap = 3e-9 * 0.5 * d
+    bed = GrainBed.from_arrays([x0, x0 + [d - overlap, 0.0, 0.0]], [d, d], [False, fixed], 0.2, 0.1)
+    bed.velocities[0] = [0.0, u, 0.0]
+    res = Patch(bed, drag=False, g=0.0, dt=1e-3).run(duration=duration)
+    assert res.bed.state[0] == FREE
+    np.testing.assert_allclose(res.bed.velocities[0], [0.0, u, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(res.bed.positions[0], x0 + [0.0, u * duration, 0.0], rtol=0, atol=1e-12)
