@@ -830,6 +830,7 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
 # ------------------------------------------------------------------ events
 @njit_uncounted
 def _shift_of(j, shift):
+    """The gap to grain ``j`` is counted from (:func:`note_start_overlaps`; 0 past the end of ``shift``)."""
     return shift[j] if j < shift.shape[0] else 0.0
 
 
@@ -1989,6 +1990,8 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     False, changing nothing, when the pair separates (an overlap within the
     tolerance of the event search), and False when a holding partner and the
     grain's stationary contacts hold it still (:data:`HELD`, velocity zero).
+    ``no_shift`` (an empty array) is what a partner's own overlap test counts
+    its gaps from (:func:`path_is_clear`).
     """
     moving_partner = state[m] == FREE or state[m] == ROLL1 or state[m] == ROLL2
     # a partner that holds still for the rest of the sub-step (pressed where it
