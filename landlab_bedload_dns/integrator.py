@@ -1380,6 +1380,13 @@ def stationary_supports(i, x, supports, state, pos, gconst, length, width, ids, 
 
 
 @njit_uncounted
+def write_supports(i, ids, k, supports):
+    """The supports of grain ``i`` become ``ids[:k]`` (the rest of its row -1)."""
+    for s in range(supports.shape[1]):
+        supports[i, s] = ids[s] if s < k else -1
+
+
+@njit_uncounted
 def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     """Grain ``i`` rests on ``ids[:k]`` (the REST test passed at this step's factor)."""
     forget_tested_range(i, gconst)
@@ -1390,8 +1397,7 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     for a in range(3):
         vel[i, a] = 0.0
     set_spin(i, (0.0, 0.0, 0.0), gconst)
-    for s in range(MAX_SUPPORTS):
-        supports[i, s] = ids[s] if s < k else -1
+    write_supports(i, ids, k, supports)
 
 
 # ------------------------------------------------------------------ spin (track_spin)
@@ -1577,8 +1583,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
             return HELD
         if st == REST or st < 0:
             new_state = REST
-            for s in range(MAX_SUPPORTS):
-                supports[i, s] = keep[s] if s < nk else -1
+            write_supports(i, keep, nk, supports)
         elif st == ROLL2:
             new_state, ca, cb = ROLL2, keep[a], keep[b]
         elif st == ROLL1:
@@ -1623,8 +1628,7 @@ def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts
         if roll1_normal_force(i, x, vt1, c, rsum[0], gconst, par) >= 0.0:
             new_state, ca, new_v = ROLL1, keep[0], vt1
     if new_state != REST:
-        for s in range(MAX_SUPPORTS):
-            supports[i, s] = -1
+        write_supports(i, keep, 0, supports)
         if par[P_SPIN] > 0.0 and par[P_MODE] == 0 and (new_state == ROLL1 or new_state == ROLL2):
             # the spin it comes with (kept by note_spin, zero from rest) and the contact impulses at the contacts
             new_v = spun_velocity(i, new_state, x, new_v, ca, cb, pos, gconst, length, width)
@@ -2189,8 +2193,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         f = force_on(i, x, (0.0, 0.0, 0.0), gconst, par)
         st, _, _ = quasi_static_motion(x, centres, rsum, k, f, forces)
         if st == REST or st < 0:
-            for s in range(m):
-                supports[i, s] = ids[s] if s < k else -1
+            write_supports(i, ids, k, supports)
             widen_to_holding_range(i, x, centres, k, f, gconst, par)
         else:
             failed[n_failed] = i
@@ -2209,8 +2212,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
             # (fewer supports cannot hold it where more did not; a jammed, degenerate scene stays put,
             # to be tested again at the next step)
             state[i] = REST
-            for s in range(m):
-                supports[i, s] = ids[s] if s < k else -1
+            write_supports(i, ids, k, supports)
             forget_tested_range(i, gconst)
             mark_dirty(i, dirty, dirty_list, ndirty)
             order[q] = -1
@@ -2218,8 +2220,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         state[i] = st
         contacts[i, 0] = ids[a] if a >= 0 else -1
         contacts[i, 1] = ids[b] if b >= 0 else -1
-        for s in range(m):
-            supports[i, s] = -1
+        write_supports(i, ids, 0, supports)
         set_spin(i, (0.0, 0.0, 0.0), gconst)
         gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
         set_moving(i, True, moving, slot, nmov)
