@@ -14,8 +14,10 @@ import argparse
 
 import numpy as np
 
-from landlab_bedload_dns import integrator as kern
+from landlab_bedload_dns.layout import G_EXPOSED, G_FACTOR, G_VOL
+from landlab_bedload_dns.motion import _force_at
 from landlab_bedload_dns.options import P_FB_FLOOR, P_GX, P_RHO, P_RHO_S, P_ZD
+from landlab_bedload_dns.states import ROLL1
 from _scene import reference_patch  # (benchmarks/ is on the path)
 
 EDGES = (0.0, 0.02, 0.1, 0.5, 1.0, 2.0, 4.0, np.inf)     # grain speed, in u*
@@ -27,13 +29,13 @@ def counted_drag(patch, min_speed):
     pos, vel = patch.bed.positions, patch.bed.velocities
     weight_x = (par[P_RHO_S] - par[P_RHO]) * par[P_GX]
     drag, flux, speed = [], [], []
-    for i in np.flatnonzero(patch.bed.state >= kern.ROLL1):
+    for i in np.flatnonzero(patch.bed.state >= ROLL1):
         s = float(np.linalg.norm(vel[i])) / patch.shear_velocity
-        if g[i, kern.G_EXPOSED] <= 0.0 or pos[i, 2] - par[P_ZD] <= par[P_FB_FLOOR] or s < min_speed:
+        if g[i, G_EXPOSED] <= 0.0 or pos[i, 2] - par[P_ZD] <= par[P_FB_FLOOR] or s < min_speed:
             continue
-        f = kern._force_at(i, tuple(pos[i]), tuple(vel[i]), g[i, kern.G_FACTOR], g, par)
-        drag.append(f[0] - weight_x * g[i, kern.G_VOL])
-        flux.append(g[i, kern.G_VOL] * vel[i, 0])
+        f = _force_at(i, tuple(pos[i]), tuple(vel[i]), g[i, G_FACTOR], g, par)
+        drag.append(f[0] - weight_x * g[i, G_VOL])
+        flux.append(g[i, G_VOL] * vel[i, 0])
         speed.append(s)
     return np.array(drag), np.array(flux), np.array(speed)
 

@@ -172,7 +172,7 @@ def _check_layout(path, key, obj):
     """Refuse a Patch whose parameter or per-grain table is not of the layout the kernels read."""
     if type(obj).__name__ != "Patch":
         return
-    from .integrator import N_GCONST
+    from .layout import N_GCONST
     from .options import N_PARAMS
 
     if obj._par.shape != (N_PARAMS,) or obj._gconst.ndim != 2 or obj._gconst.shape[1] != N_GCONST:

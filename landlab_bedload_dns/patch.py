@@ -23,6 +23,7 @@ import xarray as xr
 from tqdm import tqdm
 
 from . import costs
+from . import bookkeeping, forcing, layout, resting, spin
 from . import integrator as kern
 from ._validation import non_negative, positive
 from .bed import GrainBed
@@ -73,11 +74,12 @@ _STATE_ORDER = tuple(STATE_NAMES[k] for k in sorted(STATE_NAMES))
 # columns of the per-step series written by the kernel
 _S_Q, _S_NMOV, _S_VX, _S_NFAST, _S_VFAST, _S_DRAG = range(6)
 # the momentum budget's entries (PatchResult.momentum_budget) and their slots in the kernel's diagnostics
-_BUDGET = {"net": kern.F_MB_NET, "isolated": kern.F_MB_ISOLATED,
-           "contact_impulses": kern.F_MB_PRESSED, "contacts_dropped": kern.F_MB_START, "advance": kern.F_MB_ADVANCE,
-           "safety_net": kern.F_MB_UNDO, "settling": kern.F_MB_SETTLING, "impacts_on_stationary": kern.F_MB_STATIONARY,
-           "holding_partners": kern.F_MB_HOLDING, "pairs_through_supports": kern.F_MB_PAIRS, "stalls": kern.F_MB_STALLS}
-_N_SERIES = kern._N_SERIES
+_BUDGET = {"net": layout.F_MB_NET, "isolated": layout.F_MB_ISOLATED, "contact_impulses": layout.F_MB_PRESSED,
+           "contacts_dropped": layout.F_MB_START, "advance": layout.F_MB_ADVANCE, "safety_net": layout.F_MB_UNDO,
+           "settling": layout.F_MB_SETTLING, "impacts_on_stationary": layout.F_MB_STATIONARY,
+           "holding_partners": layout.F_MB_HOLDING, "pairs_through_supports": layout.F_MB_PAIRS,
+           "stalls": layout.F_MB_STALLS}
+N_SERIES = layout.N_SERIES
 
 
 class Patch:
@@ -312,16 +314,16 @@ class Patch:
         r = bed.radii
         vol = bed.volumes
         mass = o.rho_s * vol
-        g = np.zeros((n, kern.N_GCONST))
-        g[:, kern.G_R] = r
-        g[:, kern.G_VOL] = vol
-        g[:, kern.G_MASS] = mass
-        g[:, kern.G_MADD] = o.added_mass_coefficient * o.rho * vol
-        g[:, kern.G_INERT] = 0.4 * mass
-        g[:, kern.G_FACTOR] = 1.0
-        g[:, kern.G_F_LO] = np.inf
-        g[:, kern.G_F_HI] = -np.inf
-        g[:, [kern.G_SX, kern.G_SY, kern.G_SZ]] = np.nan     # sheltering not computed yet
+        g = np.zeros((n, layout.N_GCONST))
+        g[:, layout.G_R] = r
+        g[:, layout.G_VOL] = vol
+        g[:, layout.G_MASS] = mass
+        g[:, layout.G_MADD] = o.added_mass_coefficient * o.rho * vol
+        g[:, layout.G_INERT] = 0.4 * mass
+        g[:, layout.G_FACTOR] = 1.0
+        g[:, layout.G_F_LO] = np.inf
+        g[:, layout.G_F_HI] = -np.inf
+        g[:, [layout.G_SX, layout.G_SY, layout.G_SZ]] = np.nan     # sheltering not computed yet
         self._gconst = g
         moving = ~np.isin(bed.state, (REST, FIXED))
         z = bed.positions[:, 2]
@@ -333,7 +335,7 @@ class Patch:
         self._slot = np.full(n, -1, dtype=np.int64)
         self._nmov = np.zeros(1, dtype=np.int64)
         for i in np.nonzero(moving)[0]:
-            kern.set_moving(i, True, self._moving, self._slot, self._nmov)
+            bookkeeping.set_moving(i, True, self._moving, self._slot, self._nmov)
         # forcing starts now: every resting grain is tested once
         self._dirty = bed.state == REST
         self._dirty_list = np.zeros(n, dtype=np.int64)
@@ -346,10 +348,10 @@ class Patch:
         self._fraction = np.clip(np.digitize(bed.diameters / bed.d50, edges) - 1, 0, edges.size - 2)
         # fluid forces act on exposed and moving grains only; buried grains get none
         if self._par[P_FLOW_KIND] == FLOW_LOG_LAW:
-            g[:, kern.G_EXPOSED] = moving.astype(float)
+            g[:, layout.G_EXPOSED] = moving.astype(float)
             self._update_flow(first=True)
         else:
-            g[:, kern.G_EXPOSED] = (exposed_grains(bed, o.datum_offset, o.ks_over_d50) | moving).astype(float)
+            g[:, layout.G_EXPOSED] = (exposed_grains(bed, o.datum_offset, o.ks_over_d50) | moving).astype(float)
 
     def _update_flow(self, first=False):
         """Datum from the current crest; exposure and sheltering of stationary grains (PHYSICS.md §3.1, §3.3)."""
@@ -391,13 +393,13 @@ class Patch:
             near[:] = False
             # a grain in flight then and now shelters none (``shelter_terms``)
             flying = (bed.state[changed] == FREE) & (self._refresh_state[changed] == FREE)
-            kern.shelter_neighbourhood(changed[~flying], self._refresh_positions, bed.positions, self._gconst,
-                                       self._par, bed.length, bed.width, c.levels, c.z0, c.head, c.next, near)
+            forcing.shelter_neighbourhood(changed[~flying], self._refresh_positions, bed.positions, self._gconst,
+                                          self._par, bed.length, bed.width, c.levels, c.z0, c.head, c.next, near)
         self._refresh_positions = bed.positions.copy()
         self._refresh_state = bed.state.copy()
-        return kern.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par, bed.length,
-                                    bed.width, c.levels, c.z0, c.head, c.next, self._dirty, self._dirty_list,
-                                    self._ndirty, near)
+        return forcing.refresh_forcing(exposed, moved, bed.positions, bed.state, self._gconst, self._par,
+                                       bed.length, bed.width, c.levels, c.z0, c.head, c.next, self._dirty,
+                                       self._dirty_list, self._ndirty, near)
 
     def _setup_turbulence(self):
         """(Re)start the forcing record at the present time."""
@@ -478,13 +480,13 @@ class Patch:
         n_win = max(1, int(round(duration / self.dt)))
         total = n_spin + n_win
         self._turbulence_until(self.time + total * self.dt)
-        counts = np.zeros(kern.N_COUNTS_ALL, dtype=np.int64)
+        counts = np.zeros(layout.N_COUNTS_ALL, dtype=np.int64)
         window_counts = None
-        fdiag = np.zeros(kern.N_FDIAG)
-        events = np.zeros((_EVENT_LOG, kern.N_ECOLS))
+        fdiag = np.zeros(layout.N_FDIAG)
+        events = np.zeros((_EVENT_LOG, layout.N_ECOLS))
         nev = np.zeros(1, dtype=np.int64)
         n_frac = DEFAULT_CLASS_EDGES.size - 1
-        series = np.zeros((total, _N_SERIES + n_frac))
+        series = np.zeros((total, N_SERIES + n_frac))
         update = self.flow_update_steps if self._par[P_FLOW_KIND] == FLOW_LOG_LAW else total
         records = {"time": [], "position": [], "velocity": [], "state": [], "contacts": []}
         n_surface = []
@@ -520,14 +522,14 @@ class Patch:
             self.time = self._steps * self.dt
             done += steps
             bar.update(steps)
-            if code == kern.LOST:
+            if code == layout.LOST:
                 bar.close()
-                logger.error("grain %d lost at t = %.6g s", grain, fdiag[kern.F_LOST_TIME])
+                logger.error("grain %d lost at t = %.6g s", grain, fdiag[layout.F_LOST_TIME])
                 raise RuntimeError(
-                    f"grain {grain} was lost at t = {fdiag[kern.F_LOST_TIME]:.6g} s near "
-                    f"({fdiag[kern.F_LOST_X]:.4g}, {fdiag[kern.F_LOST_Y]:.4g}, {fdiag[kern.F_LOST_Z]:.4g}) m: "
+                    f"grain {grain} was lost at t = {fdiag[layout.F_LOST_TIME]:.6g} s near "
+                    f"({fdiag[layout.F_LOST_X]:.4g}, {fdiag[layout.F_LOST_Y]:.4g}, {fdiag[layout.F_LOST_Z]:.4g}) m: "
                     "its position or velocity became non-finite")
-            if code == kern.TOO_MANY_SUBSTEPS:
+            if code == layout.TOO_MANY_SUBSTEPS:
                 bar.close()
                 raise RuntimeError(
                     f"step {done} needs {grain} sub-steps (max_substeps={self.options.max_substeps}): "
@@ -556,19 +558,19 @@ class Patch:
             window_fdiag = np.zeros_like(fdiag)
         floor = events[: min(nev[0], _EVENT_LOG)]
         floor = floor[floor[:, 3] == FIXED]
-        if counts[kern.C_FLOOR] > 0:
+        if counts[layout.C_FLOOR] > 0:
             where = (f"; first: grain {int(floor[0, 1])} at t = {floor[0, 0]:.6g} s near ({floor[0, 4]:.4g}, "
                      f"{floor[0, 5]:.4g}, {floor[0, 6]:.4g}) m" if floor.size else "")
-            warn(FloorWarning, f"{int(counts[kern.C_FLOOR])} grains reached the floor of the patch and were fixed "
+            warn(FloorWarning, f"{int(counts[layout.C_FLOOR])} grains reached the floor of the patch and were fixed "
                                f"there (the mobile bed was eroded through){where}")
         tol = 1e-6 * self._d_min
-        if fdiag[kern.F_MAX_OVERLAP] > tol:
-            raise RuntimeError(f"grains overlapped by {fdiag[kern.F_MAX_OVERLAP]:.3g} m, more than the "
+        if fdiag[layout.F_MAX_OVERLAP] > tol:
+            raise RuntimeError(f"grains overlapped by {fdiag[layout.F_MAX_OVERLAP]:.3g} m, more than the "
                                f"tolerance {tol:.3g} m (1e-6 of the smallest diameter)")
         f_series = None          # the record the whole patch felt (none with frozen advection)
         if self.turbulence is not None and self._par[P_INV_UC] == 0.0:
             t_steps = self.time - (n_win - np.arange(n_win)) * self.dt
-            f_series = np.array([kern.turbulence_at(t, self._fluct, self._par) for t in t_steps])
+            f_series = np.array([forcing.turbulence_at(t, self._fluct, self._par) for t in t_steps])
         return PatchResult(self, series[n_spin:], counts, counts - window_counts, fdiag, fdiag - window_fdiag,
                            events[: nev[0]].copy(), records, window=(self.time - n_win * self.dt, self.time),
                            n_surface=np.mean(n_surface) if n_surface else float(surface_grains(self.bed, self._cells).sum()),
@@ -598,7 +600,7 @@ class Patch:
         """
         out = np.zeros((self.bed.n_grains, 3))
         b = self.bed
-        kern.grain_spins(b.positions, b.velocities, b.state, b.contacts, self._gconst, self._par, b.length, b.width,
+        spin.grain_spins(b.positions, b.velocities, b.state, b.contacts, self._gconst, self._par, b.length, b.width,
                          out)
         return out
 
@@ -608,9 +610,9 @@ class Patch:
         if self._par[P_FLOW_KIND] != FLOW_LOG_LAW:
             return out
         g = self._gconst
-        for i in np.nonzero((self.bed.state == REST) & (g[:, kern.G_EXPOSED] > 0))[0]:
-            out[i] = exposure_factor(self.bed.positions[i, 2], g[i, kern.G_R], self.shear_velocity,
-                                     self._par[P_ZD], self._par[P_Z0], g[i], kern.G_SHEL, int(g[i, kern.G_NSHEL]))
+        for i in np.nonzero((self.bed.state == REST) & (g[:, layout.G_EXPOSED] > 0))[0]:
+            out[i] = exposure_factor(self.bed.positions[i, 2], g[i, layout.G_R], self.shear_velocity,
+                                     self._par[P_ZD], self._par[P_Z0], g[i], layout.G_SHEL, int(g[i, layout.G_NSHEL]))
         return out
 
     def critical_shields(self):
@@ -626,11 +628,11 @@ class Patch:
                              "shear_velocity > 0")
         o = self.options
         scale = o.shields_scale(self.bed.d50)
-        grains = np.nonzero(self.exposed_resting() & (self._gconst[:, kern.G_EXPOSED] > 0))[0]
+        grains = np.nonzero(self.exposed_resting() & (self._gconst[:, layout.G_EXPOSED] > 0))[0]
         u = np.empty(grains.size)
-        kern.static_thresholds(grains, self.bed.positions, self.bed.state, self.bed.supports, self._gconst,
-                               self._par, self.bed.length, self.bed.width, math.sqrt(1e-4 * scale),
-                               math.sqrt(10.0 * scale), 40, u)
+        resting.static_thresholds(grains, self.bed.positions, self.bed.state, self.bed.supports, self._gconst,
+                                  self._par, self.bed.length, self.bed.width, math.sqrt(1e-4 * scale),
+                                  math.sqrt(10.0 * scale), 40, u)
         out = np.full(self.bed.n_grains, np.nan)
         out[grains] = u**2 / scale
         return out
@@ -700,20 +702,20 @@ class PatchResult:
         self._vx_fast = float(series[:, _S_VFAST].sum())
         self.moving_drag_series = series[:, _S_DRAG].copy()
         self.bed_shear_stress = patch.options.rho * patch.shear_velocity**2
-        self.fraction_flux_series = series[:, _N_SERIES:].copy()
+        self.fraction_flux_series = series[:, N_SERIES:].copy()
         self.class_edges = DEFAULT_CLASS_EDGES.copy()
         self.n_surface = float(n_surface)
         self.fluctuation = fluctuation
         self.costs = costs
         self.bed = patch.bed.copy()
-        names = kern.COUNT_NAMES
-        trans = counts[kern.N_COUNTS:].reshape(5, 5)
+        names = layout.COUNT_NAMES
+        trans = counts[layout.N_COUNTS:].reshape(5, 5)
         self.diagnostics = {name: int(counts[k]) for k, name in enumerate(names)}
         self.diagnostics["transitions"] = {_STATE_ORDER[a]: {_STATE_ORDER[b]: int(trans[a, b]) for b in range(5)}
                                            for a in range(5)}
-        self.diagnostics["max_overlap"] = float(fdiag[kern.F_MAX_OVERLAP])
+        self.diagnostics["max_overlap"] = float(fdiag[layout.F_MAX_OVERLAP])
         self._budget = {name: float(window_fdiag[k]) for name, k in _BUDGET.items()}
-        wt = window_counts[kern.N_COUNTS:].reshape(5, 5)
+        wt = window_counts[layout.N_COUNTS:].reshape(5, 5)
         self._entrained = int(wt[REST, ROLL1] + wt[REST, ROLL2] + wt[REST, FREE])
         self.events = events
         self.records = records

@@ -66,7 +66,7 @@ def test_patch_run_equals_run_save_load_in_a_new_process_and_run(turbulence, tra
         np.testing.assert_array_equal(out[key], value, err_msg=key)
     assert second.flux_series.std() > 0          # grains moved: the comparison is not of a still bed
     if track_spin:                               # and free grains kept spins, which the checkpoint carries
-        from landlab_bedload_dns.integrator import G_SPIN
+        from landlab_bedload_dns.layout import G_SPIN
         assert np.abs(whole._gconst[:, G_SPIN:G_SPIN + 3]).max() > 0
 
 

@@ -8,7 +8,7 @@ from scipy.integrate import quad
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.feedback import FB_BINS, stress_profile, velocity_ratio
-from landlab_bedload_dns.integrator import G_F_HI, G_F_LO
+from landlab_bedload_dns.layout import G_F_HI, G_F_LO
 
 TAU = 1.3          # Pa
 DZ = 5e-4          # m: bins of D50 / 10 for D50 = 5 mm

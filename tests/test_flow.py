@@ -24,7 +24,10 @@ from landlab_bedload_dns.flow import (
 )
 from landlab_bedload_dns.forces import (DRAG_LAWS, drag_coefficient, exposure_factor, fluid_force,
                                         uniform_flow_force)
-from landlab_bedload_dns.options import P_ZD
+from landlab_bedload_dns.layout import G_DFACTOR, G_EXPOSED, G_FACTOR, G_FC_EPOCH, G_NSHEL, G_SHEL
+from landlab_bedload_dns.motion import _force_at, force_on
+from landlab_bedload_dns.options import P_Z0, P_ZD
+from landlab_bedload_dns.resting import holding_range, stationary_supports
 from landlab_bedload_dns.states import FIXED, FREE, REST, ROLL1, ROLL2
 
 RHO, NU = 1000.0, 1.0e-6
@@ -276,18 +279,17 @@ def test_static_threshold_agrees_with_the_kernel():
 def test_holding_range_is_where_the_rest_test_passes(drag_law):
     """The factors over which its supports hold a resting grain (the kernel's closed form): the REST test passes
     across the range, and bisection of the test itself finds each finite end just outside it."""
-    from landlab_bedload_dns import integrator as kern
     from landlab_bedload_dns.contacts import quasi_static_motion
 
     patch = Patch(small_bed(), shields=0.05, drag_law=drag_law, turbulence="synthetic")
     bed, g, par = patch.bed, patch._gconst, patch._par
-    assert np.all(g[:, kern.G_FACTOR] == 1.0)
+    assert np.all(g[:, G_FACTOR] == 1.0)
     m = bed.supports.shape[1]
     ids, centres, rsum, forces = np.empty(m, dtype=np.int64), np.empty((m, 3)), np.empty(m), np.empty(m)
     rest = (0.0, 0.0, 0.0)
 
     def holds(i, x, k, f):
-        return quasi_static_motion(x, centres, rsum, k, kern._force_at(i, x, rest, f, g, par), forces)[0] == REST
+        return quasi_static_motion(x, centres, rsum, k, _force_at(i, x, rest, f, g, par), forces)[0] == REST
 
     def flip(i, x, k, inside, outside):
         for _ in range(80):
@@ -296,13 +298,13 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
         return inside
 
     ends = 0
-    for i in np.nonzero((bed.state == REST) & (g[:, kern.G_EXPOSED] > 0))[0]:
+    for i in np.nonzero((bed.state == REST) & (g[:, G_EXPOSED] > 0))[0]:
         x = tuple(bed.positions[i])
-        k = kern.stationary_supports(i, x, bed.supports, bed.state, bed.positions, g, bed.length, bed.width, ids,
-                                     centres, rsum)
+        k = stationary_supports(i, x, bed.supports, bed.state, bed.positions, g, bed.length, bed.width, ids,
+                                centres, rsum)
         if k < 3 or not holds(i, x, k, 1.0):
             continue
-        lo, hi = kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, g, par), g, par)
+        lo, hi = holding_range(i, x, centres, k, _force_at(i, x, rest, 1.0, g, par), g, par)
         assert lo <= 1.0 <= hi
         assert all(holds(i, x, k, f) for f in np.linspace(max(lo, -30.0), min(hi, 30.0), 41))
         last = (i, x, k, centres.copy(), lo, hi)
@@ -320,9 +322,9 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
     i, x, k, centres, lo, hi = last
     for feedback in (False, True):
         steady = Patch(small_bed(), shields=0.05, drag_law=drag_law, fluid_feedback=feedback)
-        assert steady.bed.state[i] == REST and steady._gconst[i, kern.G_EXPOSED] > 0
-        got = kern.holding_range(i, x, centres, k, kern._force_at(i, x, rest, 1.0, steady._gconst, steady._par),
-                                 steady._gconst, steady._par)
+        assert steady.bed.state[i] == REST and steady._gconst[i, G_EXPOSED] > 0
+        got = holding_range(i, x, centres, k, _force_at(i, x, rest, 1.0, steady._gconst, steady._par),
+                            steady._gconst, steady._par)
         if feedback:
             assert got == (lo, hi)
         else:
@@ -331,13 +333,12 @@ def test_holding_range_is_where_the_rest_test_passes(drag_law):
 
 def test_critical_shields_after_a_run_does_not_reuse_the_kernels_forces():
     """Forces kept within a run (same grain, place, velocity) are not served to the threshold sweep over u*."""
-    from landlab_bedload_dns import integrator as kern
 
     patch = Patch(small_bed(), shields=0.005)          # far below threshold: the bed does not change
     before = patch.critical_shields()
     res = patch.run(duration=0.003)
     assert res.moving_series.max() == 0
-    assert (patch._gconst[:, kern.G_FC_EPOCH] > 0).sum() > 20      # resting grains' forces were kept
+    assert (patch._gconst[:, G_FC_EPOCH] > 0).sum() > 20      # resting grains' forces were kept
     np.testing.assert_array_equal(patch.critical_shields(), before)
 
 
@@ -380,20 +381,18 @@ def test_frozen_turbulence_is_advected_at_uc():
     patch.run(duration=0.019)
     start = patch.bed.positions.copy()          # each grain gets its factor where it stands at the step's start
     patch.run(duration=dt)
-    from landlab_bedload_dns import integrator as kern
 
     g = patch._gconst
-    exposed = (g[:, kern.G_EXPOSED] > 0) & ~patch.bed.fixed
+    exposed = (g[:, G_EXPOSED] > 0) & ~patch.bed.fixed
     t_step = patch.time - dt
     lag = patch.bed.length / uc
     # patch time 0 is record time L / Uc, so that the grain at x = L reads the record's start
     expected = 1.0 + amp * rec.fluctuation_at(t_step - start[exposed, 0] / uc + lag)
-    np.testing.assert_allclose(g[exposed, kern.G_FACTOR], expected, atol=1e-9)
+    np.testing.assert_allclose(g[exposed, G_FACTOR], expected, atol=1e-9)
 
 
 def test_fluid_acceleration_force():
     """(1 + C_m) rho V dU/dt at the grain centre, with dU/dt = U0(z_c) S(z_c) A df/dt of the record."""
-    from landlab_bedload_dns import integrator as kern
     from landlab_bedload_dns.flow import shelter_at
     from landlab_bedload_dns.options import P_FLUID_ACC
 
@@ -403,19 +402,19 @@ def test_fluid_acceleration_force():
     patch = Patch(small_bed(), shields=0.01, turbulence=rec, amplitude=amp, fluid_acceleration=True)
     patch.run(duration=0.003)
     g, par = patch._gconst, patch._par
-    centre_in_flow = patch.bed.positions[:, 2] > patch.datum + 2 * par[kern.P_Z0]
-    i = int(np.nonzero((g[:, kern.G_EXPOSED] > 0) & (patch.bed.state == REST) & centre_in_flow)[0][0])
+    centre_in_flow = patch.bed.positions[:, 2] > patch.datum + 2 * par[P_Z0]
+    i = int(np.nonzero((g[:, G_EXPOSED] > 0) & (patch.bed.state == REST) & centre_in_flow)[0][0])
     x = tuple(patch.bed.positions[i])
     zero = (0.0, 0.0, 0.0)
-    with_acc = kern.force_on(i, x, zero, g, par)
+    with_acc = force_on(i, x, zero, g, par)
     off = par.copy()
     off[P_FLUID_ACC] = 0.0
-    without = kern.force_on(i, x, zero, g, off)
+    without = force_on(i, x, zero, g, off)
     vol = np.pi / 6 * patch.bed.diameters[i] ** 3
-    u_c = float(log_law(x[2], patch.shear_velocity, patch.datum, par[kern.P_Z0])) * \
-        shelter_at(x[2], g[i], kern.G_SHEL, int(g[i, kern.G_NSHEL]))
+    u_c = float(log_law(x[2], patch.shear_velocity, patch.datum, par[P_Z0])) * \
+        shelter_at(x[2], g[i], G_SHEL, int(g[i, G_NSHEL]))
     expected = 1.5 * RHO * vol * u_c * amp * 0.1 / np.mean(1.0 + 0.1 * t)
-    assert u_c > 0 and g[i, kern.G_DFACTOR] == pytest.approx(amp * 0.1 / np.mean(1.0 + 0.1 * t), rel=1e-9)
+    assert u_c > 0 and g[i, G_DFACTOR] == pytest.approx(amp * 0.1 / np.mean(1.0 + 0.1 * t), rel=1e-9)
     assert with_acc[0] - without[0] == pytest.approx(expected, rel=1e-9)
     assert with_acc[1:] == without[1:]
 

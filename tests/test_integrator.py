@@ -6,7 +6,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns import integrator as kern
+from landlab_bedload_dns.collisions import choose_moving_motion
+from landlab_bedload_dns.layout import (G_INERT, G_MASS, G_R, G_SPIN, HELD, N_GCONST, N_TRAJ, N_TRAJ_I, T_STATIC,
+                                        TI_STAMP)
+from landlab_bedload_dns.motion import translational_mass
+from landlab_bedload_dns.paths import rolls_on_moving
+from landlab_bedload_dns.spin import rolling_spin, spun_velocity
 from landlab_bedload_dns.states import FREE, REST, ROLL1, ROLL2
 
 RHO_S, RHO, NU, G = 2650.0, 1000.0, 1.0e-6, 9.81
@@ -99,7 +104,7 @@ def test_landing_keeps_angular_momentum_about_the_contact_point(track_spin):
     start = base + big_r * n + [0.0, 0.0, h]
     bed = GrainBed.from_arrays([base, start], [d, d], [True, False], 0.1, 0.1)
     patch = Patch(bed, drag=False, added_mass_coefficient=0.0, dt=1e-4, track_spin=track_spin)
-    patch._gconst[1, kern.G_SPIN + 1] = spin
+    patch._gconst[1, G_SPIN + 1] = spin
     res = patch.run(duration=0.2)
     ev = res.events
     land = ev[(ev[:, 2] == FREE) & (ev[:, 3] == ROLL1)][0]
@@ -138,7 +143,7 @@ def test_landing_in_a_groove_keeps_angular_momentum_about_the_contact_line():
     crest = np.array([0.05, 0.0525, 0.0025 + np.sqrt(d**2 - (d / 2) ** 2)])
     bed = GrainBed.from_arrays([a, b, crest + [0.0, 0.0, h]], [d, d, d], [True, True, False], 0.1, 0.1)
     patch = Patch(bed, drag=False, added_mass_coefficient=0.0, dt=1e-5, track_spin=True)
-    patch._gconst[2, kern.G_SPIN + 1] = spin
+    patch._gconst[2, G_SPIN + 1] = spin
     res = patch.run(duration=0.012, record_every=1)
     ev = res.events
     land = ev[(ev[:, 1] == 2) & (ev[:, 2] == FREE)][0]
@@ -184,28 +189,28 @@ def test_rolling_spin_rolls_without_slip_and_a_landing_makes_no_energy():
     radial /= np.linalg.norm(radial)
     pos[2] = c1 + s1 * axis + xi * radial
     t_hat = np.cross(axis, radial)
-    g = np.zeros((3, kern.N_GCONST))
+    g = np.zeros((3, N_GCONST))
     mass = RHO_S * np.pi / 6 * d**3
-    g[:, kern.G_R], g[:, kern.G_MASS], g[:, kern.G_INERT] = 0.5 * d, mass, 0.4 * mass
+    g[:, G_R], g[:, G_MASS], g[:, G_INERT] = 0.5 * d, mass, 0.4 * mass
     x = tuple(pos[2])
     v = tuple(0.07 * t_hat)
-    w = np.array(kern.rolling_spin(2, ROLL2, x, v, 0, 1, pos, g, 1.0, 1.0))
+    w = np.array(rolling_spin(2, ROLL2, x, v, 0, 1, pos, g, 1.0, 1.0))
     for c in (c1, c2):
         n = (pos[2] - c) / np.linalg.norm(pos[2] - c)
         np.testing.assert_allclose(r * np.cross(w, n), v, rtol=0, atol=1e-12)
-    g[2, kern.G_SPIN:kern.G_SPIN + 3] = w
+    g[2, G_SPIN:G_SPIN + 3] = w
     for st, ca, cb in ((ROLL2, 0, 1), (ROLL1, 0, -1), (ROLL1, 1, -1)):
-        np.testing.assert_allclose(kern.spun_velocity(2, st, x, v, ca, cb, pos, g, 1.0, 1.0), v, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(spun_velocity(2, st, x, v, ca, cb, pos, g, 1.0, 1.0), v, rtol=0, atol=1e-14)
     rng = np.random.default_rng(4)
     m2, i2 = mass[2], 0.4 * mass[2] * r * r
     for _ in range(20):
         w = rng.normal(0.0, 50.0, 3)
-        g[2, kern.G_SPIN:kern.G_SPIN + 3] = w
+        g[2, G_SPIN:G_SPIN + 3] = w
         u = rng.normal(0.0, 0.1) * t_hat
         before = 0.5 * m2 * u @ u + 0.5 * i2 * w @ w
         for st, ca, cb in ((ROLL2, 0, 1), (ROLL1, 0, -1)):
-            after_v = np.array(kern.spun_velocity(2, st, x, tuple(u), ca, cb, pos, g, 1.0, 1.0))
-            after_w = np.array(kern.rolling_spin(2, st, x, tuple(after_v), ca, cb, pos, g, 1.0, 1.0))
+            after_v = np.array(spun_velocity(2, st, x, tuple(u), ca, cb, pos, g, 1.0, 1.0))
+            after_w = np.array(rolling_spin(2, st, x, tuple(after_v), ca, cb, pos, g, 1.0, 1.0))
             assert 0.5 * m2 * after_v @ after_v + 0.5 * i2 * after_w @ after_w <= before * (1 + 1e-12)
 
 
@@ -635,8 +640,6 @@ def pocket_scene(moving_third):
 
     The third grain is at rest, or moving (ROLL1 on the first) with ``moving_third``.
     """
-    from landlab_bedload_dns import integrator as kern
-
     d = 0.005
     base = np.array([[0.05, 0.05, 0.0025], [0.05 + d, 0.05, 0.0025], [0.05 + 0.5 * d, 0.05 + 0.5 * np.sqrt(3) * d,
                                                                         0.0025]])
@@ -651,19 +654,19 @@ def pocket_scene(moving_third):
         b.contacts[2] = [0, -1]
     args = (b.positions, patch._gconst, b.state, b.contacts, b.velocities, b.supports, patch._par, b.length, b.width,
             patch.dt)
-    choose = lambda ids: kern.choose_moving_motion(  # noqa: E731
+    choose = lambda ids: choose_moving_motion(  # noqa: E731
         3, tuple(b.positions[3]), (0.0, 0.0, -0.01), np.array(ids, dtype=np.int64), len(ids),
-        kern.translational_mass(3, patch._gconst), *args)
-    return kern, b, choose
+        translational_mass(3, patch._gconst), *args)
+    return b, choose
 
 
 def test_a_pocket_with_a_moving_grain_that_stands_holds_the_grain_without_resting_it():
     """Three contacts that pass the REST test stop the grain; with one of them a moving grain (it stands
     only for the rest of the sub-step) the grain is held (zero velocity) but is no resting grain."""
-    kern, b, choose = pocket_scene(moving_third=False)
+    b, choose = pocket_scene(moving_third=False)
     assert choose([0, 1, 2]) == REST
-    kern, b, choose = pocket_scene(moving_third=True)
-    assert choose([0, 1, 2]) == kern.HELD
+    b, choose = pocket_scene(moving_third=True)
+    assert choose([0, 1, 2]) == HELD
     assert b.state[3] == FREE and np.all(b.velocities[3] == 0.0)
     # the two stationary contacts alone make a groove it rolls in
     assert choose([0, 1]) == ROLL2 and set(b.contacts[3]) == {0, 1}
@@ -672,20 +675,20 @@ def test_a_pocket_with_a_moving_grain_that_stands_holds_the_grain_without_restin
 def test_a_moving_grain_holding_still_carries_a_rolling_grain_for_the_rest_of_the_sub_step():
     """A contact that moves drops out of a rolling grain's contacts, unless it holds still for the rest of
     the sub-step (a path of this sub-step that ends standing); at a sub-step's start (stamp -1) it drops."""
-    kern, b, _ = pocket_scene(moving_third=True)
+    b, _ = pocket_scene(moving_third=True)
     b.state[3] = ROLL2
     b.contacts[3] = [0, 2]
     n = b.n_grains
-    traj = np.zeros((2 * n + 1, kern.N_TRAJ))
-    traj_i = np.full((2 * n + 1, kern.N_TRAJ_I), -1, dtype=np.int64)
+    traj = np.zeros((2 * n + 1, N_TRAJ))
+    traj_i = np.full((2 * n + 1, N_TRAJ_I), -1, dtype=np.int64)
     stamp = 7
-    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # grain 2 moves on
-    traj_i[2, kern.TI_STAMP] = stamp
-    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # ... along its path
-    traj[2, kern.T_STATIC] = 1.0
-    assert not kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)   # it holds still
-    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, -1)
-    assert kern.rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp + 1)   # a later sub-step
+    assert rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # grain 2 moves on
+    traj_i[2, TI_STAMP] = stamp
+    assert rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)       # ... along its path
+    traj[2, T_STATIC] = 1.0
+    assert not rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp)   # it holds still
+    assert rolls_on_moving(3, b.state, b.contacts, traj, traj_i, -1)
+    assert rolls_on_moving(3, b.state, b.contacts, traj, traj_i, stamp + 1)   # a later sub-step
 
 
 @pytest.mark.parametrize("fixed", [False, True])

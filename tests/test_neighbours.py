@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns import integrator as kern
+from landlab_bedload_dns.layout import COUNT_NAMES, G_R, N_COUNTS
 from landlab_bedload_dns.cells import CellList, cell_move
 from landlab_bedload_dns.neighbours import F_CELLS, F_LISTED, R_COLUMN, build_lists, neighbours, new_lists, note_move
 
@@ -94,8 +94,8 @@ def test_a_run_with_neighbour_lists_equals_one_with_cell_queries(shields, subste
     np.testing.assert_array_equal(p1.bed.velocities, p0.bed.velocities)
     np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
     np.testing.assert_array_equal(r1.flux_series, r0.flux_series)
-    assert kern.N_COUNTS == len(kern.COUNT_NAMES)
-    assert R_COLUMN == kern.G_R
+    assert N_COUNTS == len(COUNT_NAMES)
+    assert R_COLUMN == G_R
     # separating meetings with a partner that sits the sub-step out: a part of them, none under one rate
     d = r1.diagnostics
     assert d["separating_idle_partners"] <= d["separating_impacts"]

@@ -5,6 +5,8 @@ import pytest
 import xarray as xr
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.forcing import refresh_forcing, shelter_neighbourhood
+from landlab_bedload_dns.layout import G_EXPOSED, G_NSHEL, G_SHEL
 from landlab_bedload_dns.states import FREE
 
 
@@ -164,36 +166,35 @@ def test_sheltering_refresh_sees_where_a_sheltering_grain_was():
     recomputed around the grains that changed (``shelter_neighbourhood``) must give what recomputing
     every grain gives.  It fails when only the strip downstream of the new place is searched.
     """
-    from landlab_bedload_dns import integrator as kern
     from landlab_bedload_dns.cells import cell_move
 
     bed = GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=3)
     patch = Patch(bed, shields=0.06, seed=2)
     b, g, c = patch.bed, patch._gconst, patch._cells
-    i = next(k for k in np.argsort(-g[:, kern.G_NSHEL]) if b.state[k] == 1 and g[k, kern.G_EXPOSED] > 0)
+    i = next(k for k in np.argsort(-g[:, G_NSHEL]) if b.state[k] == 1 and g[k, G_EXPOSED] > 0)
     before = g[i].copy()
-    terms = g[i, kern.G_SHEL:kern.G_SHEL + 3 * int(g[i, kern.G_NSHEL])].reshape(-1, 3)
+    terms = g[i, G_SHEL:G_SHEL + 3 * int(g[i, G_NSHEL])].reshape(-1, 3)
     top = terms[np.argmax(terms[:, 2]), 0]          # the top of the strongest sheltering grain
     j = int(np.argmin(np.abs(b.positions[:, 2] + b.radii - top)))
     old = b.positions.copy()
     cell_move(c.levels, c.z0, c.head, c.next, c.grain_class, b.positions, j,
               (b.positions[i, 0] + 0.005) % b.length, b.positions[j, 1], b.positions[j, 2])
-    exposed = g[:, kern.G_EXPOSED] > 0
+    exposed = g[:, G_EXPOSED] > 0
     out = {}
     for name in ("neighbourhood", "every grain"):
         gc, dirty, dirty_list, ndirty = g.copy(), patch._dirty.copy(), patch._dirty_list.copy(), patch._ndirty.copy()
         near = np.ones(b.n_grains, dtype=bool)
         if name == "neighbourhood":
             near[:] = False
-            kern.shelter_neighbourhood(np.array([j]), old, b.positions, gc, patch._par, b.length, b.width,
-                                       c.levels, c.z0, c.head, c.next, near)
-        queued = kern.refresh_forcing(exposed, False, b.positions, b.state, gc, patch._par, b.length, b.width,
-                                      c.levels, c.z0, c.head, c.next, dirty, dirty_list, ndirty, near)
+            shelter_neighbourhood(np.array([j]), old, b.positions, gc, patch._par, b.length, b.width,
+                                  c.levels, c.z0, c.head, c.next, near)
+        queued = refresh_forcing(exposed, False, b.positions, b.state, gc, patch._par, b.length, b.width,
+                                 c.levels, c.z0, c.head, c.next, dirty, dirty_list, ndirty, near)
         out[name] = (queued, gc, dirty)
     assert out["neighbourhood"][0] == out["every grain"][0]
     np.testing.assert_array_equal(out["neighbourhood"][1], out["every grain"][1])
     np.testing.assert_array_equal(out["neighbourhood"][2], out["every grain"][2])
-    assert not np.array_equal(out["every grain"][1][i, kern.G_SHEL:], before[kern.G_SHEL:])     # it changed
+    assert not np.array_equal(out["every grain"][1][i, G_SHEL:], before[G_SHEL:])     # it changed
 
 
 @pytest.mark.parametrize("turbulence, advection", [(None, np.inf), ("synthetic", np.inf), ("synthetic", 0.5)])
