@@ -1,9 +1,11 @@
-"""Kernel bookkeeping (numba): the event log, the cell list, the list of moving grains, the REST-test queue."""
+"""Kernel bookkeeping (numba): the event log, the cell list, the lists of moving and exposed grains, the REST-test
+queue."""
 
 from .cells import cell_move
 from .contacts import wrap_coordinate
-from .layout import C_EVENTS_DROPPED, E_FROM, E_GRAIN, E_PARTNER, E_TIME, E_TO, E_X, E_Y, E_Z, N_COUNTS
+from .layout import C_EVENTS_DROPPED, E_FROM, E_GRAIN, E_PARTNER, E_TIME, E_TO, E_X, E_Y, E_Z, G_EXPOSED, N_COUNTS
 from .neighbours import note_move
+from .states import FIXED
 from .unmanaged import njit_uncounted
 
 
@@ -59,3 +61,41 @@ def mark_dirty(j, dirty, dirty_list, ndirty):
         dirty[j] = True
         dirty_list[ndirty[0]] = j
         ndirty[0] += 1
+
+
+@njit_uncounted
+def list_exposed(state, gconst, out):
+    """Write the ids of the exposed grains that are not FIXED into ``out``, in order; returns their number.
+
+    :func:`.forcing.update_factors` visits these alone: a row of ``gconst`` per grain
+    read every step is a cache miss per grain, and most grains are buried.
+    Within a kernel call a grain becomes exposed only when it starts moving
+    (:func:`add_exposed`).
+    """
+    k = 0
+    for i in range(state.shape[0]):
+        if state[i] != FIXED and gconst[i, G_EXPOSED] != 0.0:
+            out[k] = i
+            k += 1
+    return k
+
+
+@njit_uncounted
+def add_exposed(i, exposed, n_exposed):
+    """Put grain ``i`` into the ordered list ``exposed[:n_exposed[0]]`` of :func:`list_exposed` (rare: a
+    buried grain that starts moving).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> exposed, n_exposed = np.array([2, 5, 9, -1]), np.array([3])
+    >>> add_exposed(7, exposed, n_exposed)
+    >>> exposed[:n_exposed[0]].tolist()
+    [2, 5, 7, 9]
+    """
+    k = n_exposed[0]
+    while k > 0 and exposed[k - 1] > i:
+        exposed[k] = exposed[k - 1]
+        k -= 1
+    exposed[k] = i
+    n_exposed[0] += 1

@@ -49,9 +49,11 @@ def turbulence_at(t, fluct, par):
 
 
 @njit_uncounted
-def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, fed_back, phi, deficit):
+def update_factors(t, exposed, n_exposed, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, fed_back, phi,
+                   deficit):
     """Set ``1 + A f(t - x / Uc)`` on every exposed grain; queue resting grains it may move.
 
+    ``exposed[:n_exposed]`` holds the grains that may be exposed (:func:`.bookkeeping.list_exposed`), in order.
     With ``fed_back`` (``fluid_feedback`` in a log-law flow) the factor is
     also scaled by ``U / U0`` at the grain's centre
     (:func:`.feedback.velocity_ratio` of ``phi`` and ``deficit``).  A REST
@@ -67,7 +69,8 @@ def update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty,
     if amp != 0.0:
         f_t = turbulence_at(t, fluct, par)
         df_t = (turbulence_at(t + dt, fluct, par) - f_t) / dt
-    for i in range(pos.shape[0]):
+    for q in range(n_exposed):
+        i = exposed[q]
         if state[i] == FIXED or gconst[i, G_EXPOSED] == 0.0:
             continue
         f, df = f_t, df_t
@@ -152,7 +155,8 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     """Bring the exposure and sheltering of stationary grains up to date.
 
     REST grains whose forcing changed (exposure, sheltering, or the datum when
-    ``datum_moved``) forget their tested range and are queued for a REST test.
+    ``datum_moved`` and they are exposed) forget their tested range and are
+    queued for a REST test.
     Sheltering is recomputed for exposed REST grains with ``near`` set (a grain
     around them moved or changed state since the last refresh; see
     ``shelter_neighbourhood``), for newly exposed ones, and for all when the
@@ -167,8 +171,8 @@ def refresh_forcing(exposed, datum_moved, pos, state, gconst, par, length, width
     for i in range(n):
         if not is_stationary(state[i]):
             continue
-        changed = datum_moved
         e = 1.0 if exposed[i] else 0.0
+        changed = datum_moved and e > 0.0       # (a buried grain feels its weight alone)
         if e != gconst[i, G_EXPOSED]:
             gconst[i, G_EXPOSED] = e
             changed = True

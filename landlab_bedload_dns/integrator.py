@@ -39,7 +39,7 @@ import numpy as np
 
 from numba import njit
 
-from .bookkeeping import log_event, mark_dirty, move_to, set_moving
+from .bookkeeping import list_exposed, log_event, mark_dirty, move_to, set_moving
 from .collisions import (
     choose_moving_motion, friction_impulse, pair_response, project_out_of_contacts, restitution, stokes_number,
 )
@@ -522,7 +522,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
-             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64))
+             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(n, dtype=np.int64), np.zeros(1, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.zeros(n))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
@@ -546,6 +547,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     pair_i, pair_j, ids, queue, qinfo, check = borrowed(own_i[3]), borrowed(own_i[4]), borrowed(own_i[5]), \
         borrowed(own_i[6]), borrowed(own_i[7]), borrowed(own_i[8])
     step_of, iso_list = borrowed(own_i[9]), borrowed(own_i[10])
+    # the grains whose turbulent factor is set each step (:func:`.bookkeeping.list_exposed`)
+    exposed, n_exposed = borrowed(own_i[11]), borrowed(own_i[12])
+    n_exposed[0] = list_exposed(state, gconst, exposed)
     pair_lam, rsum, shift = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2])
     pair_n, pair_k, centres, traj, start, step_x = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
@@ -573,7 +577,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             gust = 1.0 + par[P_AMP] * turbulence_at(t, fluct, par) if par[P_AMP] != 0.0 else 1.0
             stress_profile(drag, max(tau_bed * gust * gust, 1e-12 * tau_bed), par[P_FB_DZ], par[P_Z0], phi, deficit)
         if par[P_AMP] != 0.0 or fed_back:
-            update_factors(t, pos, state, gconst, par, fluct, dirty, dirty_list, ndirty, fed_back, phi, deficit)
+            update_factors(t, exposed, n_exposed[0], pos, state, gconst, par, fluct, dirty, dirty_list, ndirty,
+                           fed_back, phi, deficit)
         lap(clock, PH_SHELTERING)
         if sheltered:
             z_cap = math.nan            # worked out for the first grain that needs it
@@ -597,7 +602,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                     forget_tested_range(i, gconst)
                     mark_dirty(i, dirty, dirty_list, ndirty)
         retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head,
-                       nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max)
+                       nxt, buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max, exposed,
+                       n_exposed)
         lap(clock, PH_SUBSTEP_COUNT)
         for q in range(nmov[0]):
             i = moving[q]

@@ -366,18 +366,21 @@ class Patch:
         changed = None
         if not first and self._refresh_positions is not None:
             changed = changed_grains(bed.positions, bed.state, self._refresh_positions, self._refresh_state)
-        if changed is not None and getattr(self, "_surface_zd", None) == self._par[P_ZD]:
-            # the same candidate rule as last time: only grains under those that changed are tested again,
-            # and of those only the ones that were candidates or are (no other grain covers a top point)
-            old = self._refresh_state[changed]
-            was = ((old == REST) | (old == FIXED)) & (self._refresh_positions[changed, 2] + radii[changed] > cut)
-            covering = changed[was | candidates[changed]]
+        old = getattr(self, "_candidates", None)
+        covering = None
+        if changed is not None and old is not None:
+            # only grains under those that changed, or whose candidacy changed (the cut follows the datum),
+            # are tested again; of the changed ones only those that were or are candidates cover a top point
+            again = old != candidates
+            again[changed] = True
+            covering = np.flatnonzero(again & (old | candidates))
+        if covering is not None and covering.size < bed.n_grains // 4:
             surface = _surface_update(self._surface, covering, self._refresh_positions, bed.positions, radii,
                                       candidates, bed.length, bed.width, c.levels, c.z0, c.head, c.next)
         else:
             surface = _surface_kernel(bed.positions, radii, candidates, bed.length, bed.width, c.levels, c.z0,
                                       c.head, c.next)
-        self._surface, self._surface_zd = surface, float(self._par[P_ZD]) if not first else None
+        self._surface, self._candidates = surface, candidates
         z_c = float(np.mean(top[surface])) if surface.any() else 0.0
         z_d = z_c - self.options.datum_offset * bed.d50
         moved = first or abs(z_d - self._par[P_ZD]) > DATUM_TOLERANCE * bed.d50

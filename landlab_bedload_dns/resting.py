@@ -9,7 +9,7 @@ import numpy as np
 
 from numba import njit
 
-from .bookkeeping import log_event, mark_dirty, set_moving
+from .bookkeeping import add_exposed, log_event, mark_dirty, set_moving
 from .cells import cell_query
 from .contacts import cross, dot, min_image, norm, quasi_static_motion, sub, unit
 from .flow import FLOW_LOG_LAW
@@ -277,7 +277,8 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
 # ------------------------------------------------------------------ the step
 @njit(cache=True)
 def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
-                   buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max):
+                   buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max, exposed,
+                   n_exposed):
     """REST test of every flagged grain; the ones that fail start moving from rest.
 
     Every test sees the bed as the step found it, so which grains fail does
@@ -285,7 +286,8 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
     moving in the order of their ids, each on the supports that still stand,
     and flag the grains resting on them for the test of the next step.  (Until
     2026-12-18 a failing grain's dependant was tested in the same step if it
-    came later in the queue, else at the next step.)
+    came later in the queue, else at the next step.)  A grain that starts
+    moving is exposed, and joins the list ``exposed`` (:func:`.bookkeeping.add_exposed`).
     """
     m = supports.shape[1]
     centres = np.empty((m, 3))
@@ -335,7 +337,9 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
         contacts[i, 1] = ids[b] if b >= 0 else -1
         write_supports(i, ids, 0, supports)
         set_spin(i, (0.0, 0.0, 0.0), gconst)
-        gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
+        if gconst[i, G_EXPOSED] == 0.0:
+            gconst[i, G_EXPOSED] = 1.0     # a moving grain is in the flow
+            add_exposed(i, exposed, n_exposed)
         set_moving(i, True, moving, slot, nmov)
         log_event(events, nev, counts, t, i, REST, st, x, -1)
     for q in range(n_failed):

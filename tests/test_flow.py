@@ -428,20 +428,30 @@ def test_synthetic_record_felt_does_not_depend_on_the_step():
     assert coarse.fluctuation.std() > 0
 
 
-def test_surface_updated_where_grains_changed_equals_the_full_search():
+def test_surface_updated_where_grains_changed_equals_the_full_search(monkeypatch):
     """Between flow refreshes the surface mask is tested again only under the grains that moved or changed
-    state (their old and new places); on a mobile bed it must equal the search over every grain."""
+    state (their old and new places) and those whose candidacy changed with the datum's cut; on a mobile
+    bed it must equal the search over every grain, also at the refreshes after the datum moved."""
+    import landlab_bedload_dns.patch as patch_module
+
+    full_searches = []
+
+    def counted(*args):
+        full_searches.append(1)
+        return _surface_kernel(*args)
+
+    monkeypatch.setattr(patch_module, "_surface_kernel", counted)
     d50 = 0.005
     bed = GrainBed.deposit(length=16 * d50, width=12 * d50, d50=d50, sigma_phi=0.5, layers=3, seed=3)
-    # refreshes far apart, so that grains leave the place they rested at by more than a radius; a scene
-    # where some refreshes keep the datum (3 of the 8), so the incremental search is the one compared
+    # refreshes far apart, so that grains leave the place they rested at by more than a radius
     patch = Patch(bed, shields=0.15, turbulence="synthetic", seed=3, flow_update_interval=0.1)
     cells = patch._cells
-    updates = 0
+    updates = after_a_move = 0
+    zd_before = patch._par[P_ZD]            # the datum whose cut made the present candidates
     for _ in range(8):
         patch.run(duration=0.03)
         zd = patch._par[P_ZD]
-        incremental = patch._surface_zd == zd
+        searches = len(full_searches)
         patch._update_flow()
         b = patch.bed
         top = b.positions[:, 2] + b.radii
@@ -449,8 +459,11 @@ def test_surface_updated_where_grains_changed_equals_the_full_search():
         full = _surface_kernel(b.positions, b.radii, candidates, b.length, b.width, cells.levels, cells.z0,
                                cells.head, cells.next)
         np.testing.assert_array_equal(patch._surface, full)
+        incremental = len(full_searches) == searches
         updates += incremental
-    assert updates >= 1
+        after_a_move += incremental and zd != zd_before
+        zd_before = zd
+    assert updates >= 6 and after_a_move >= 1
     assert np.isin(patch.bed.state, (FREE, ROLL1, ROLL2)).any()
 
 
