@@ -16,6 +16,10 @@ restitution rule; YADE's soft spheres (ViscElMat, restitution 0.5, friction tan 
 5e-4 s, step 2.5e-5 s).  The same-force run is repeated with the package's Coulomb friction at
 impacts at YADE's coefficient (``impact_friction=0.5``; the package's default is the paper's
 frictionless rebound).
+
+``--beds N`` repeats the comparison on the beds of seeds 1 to N (``yade_compare_beds.csv``, a row per
+bed and stage) and prints the means over the beds: single beds of this small scene scatter far more
+than a run's own standard error says, in both codes.
 """
 
 import argparse
@@ -78,43 +82,79 @@ def main(argv=None):
                         help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
     parser.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=["shared", "two_rate"],
                         help="the package's PhysicsOptions.substep_rates (two_rate: yade_compare_paths_two_rate.csv)")
+    parser.add_argument("--beds", type=int, default=1,
+                        help="beds of seeds 1 to N, with means over them (results: yade_compare_beds.csv)")
     args = parser.parse_args(argv)
+    if args.beds < 1:
+        parser.error(f"--beds must be at least 1, got {args.beds}")
     if shutil.which("yade") is None:
         print("YADE is not installed (Debian package 'yade'): nothing to compare.")
         return
     warnings.simplefilter("ignore")
     stages = (0.1,) if args.quick else (0.06, 0.1, 0.2, 0.4)
     spinup, window = (0.01, 0.02) if args.quick else (0.1, 0.3)
-    bed = GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=1)
-    Patch(bed, shields=0.1).run(duration=0.005)                     # compile outside the timings
+    Patch(GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=1),
+          shields=0.1).run(duration=0.005)                          # compile outside the timings
     rows = []
-    print(f"{bed.n_grains} uniform 5 mm grains ({int(bed.fixed.sum())} fixed), {spinup} s spin-up, {window} s window")
-    print()
-    print("| tau* | q* YADE | q* package (same fluid force) | q* package (default model) | ratio package / YADE | "
-          "wall s per simulated s: YADE | package | YADE / package | q* package (same force, impact friction "
-          f"{FRICTION}) | ratio / YADE | wall s per simulated s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    with tempfile.TemporaryDirectory() as tmp:
-        for ts in stages:
-            qy, sey, wy, info = run_yade(bed, ts, spinup, window, pathlib.Path(tmp))
-            ours = {"moving_contacts": args.moving_contacts, "substep_rates": args.substep_rates}
-            qo, seo, wo = run_ours(bed, ts, spinup, window, **ours, **SAME_FORCE)
-            qd, sed, _ = run_ours(bed, ts, spinup, window, **ours)
-            qf, sef, wf = run_ours(bed, ts, spinup, window, **ours,
-                                   impact_friction=FRICTION, **SAME_FORCE)
-            sim = spinup + window
-            row = {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
-                   "q_star_same_force_se": seo, "q_star_default": qd, "q_star_default_se": sed,
-                   "wall_per_sim_yade": wy / sim, "wall_per_sim_package": wo / sim, "speed_ratio": wy / wo,
-                   "yade_steps": info["steps"], "yade_dt": info["dt"], "q_star_friction": qf,
-                   "q_star_friction_se": sef, "wall_per_sim_friction": wf / sim}
-            rows.append(row)
-            print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
-                  f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} | {qf:.4g} +- {sef:.2g} | {qf / qy:.2f} | "
-                  f"{wf / sim:.3g} |", flush=True)
+    for seed in range(1, args.beds + 1):
+        bed = GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=seed)
+        print(f"bed {seed}: {bed.n_grains} uniform 5 mm grains ({int(bed.fixed.sum())} fixed), {spinup} s spin-up, "
+              f"{window} s window")
+        print()
+        print("| tau* | q* YADE | q* package (same fluid force) | q* package (default model) | ratio package / YADE | "
+              "wall s per simulated s: YADE | package | YADE / package | q* package (same force, impact friction "
+              f"{FRICTION}) | ratio / YADE | wall s per simulated s |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        with tempfile.TemporaryDirectory() as tmp:
+            for ts in stages:
+                row = compare(bed, ts, spinup, window, pathlib.Path(tmp), args)
+                row["seed"] = seed
+                rows.append(row)
+        print()
+    if args.beds > 1:
+        print_means(rows, stages)
     if not args.quick:
         name = "yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths"
-        write_rows(name + ("_two_rate" if args.substep_rates == "two_rate" else ""), rows)
+        name += "_two_rate" if args.substep_rates == "two_rate" else ""
+        write_rows(name if args.beds == 1 else "yade_compare_beds", rows)
+
+
+def compare(bed, ts, spinup, window, folder, args):
+    """One stage on one bed: YADE, the package with the same fluid force (without and with impact
+    friction) and with its default model; prints the table row and returns it."""
+    qy, sey, wy, info = run_yade(bed, ts, spinup, window, folder)
+    ours = {"moving_contacts": args.moving_contacts, "substep_rates": args.substep_rates}
+    qo, seo, wo = run_ours(bed, ts, spinup, window, **ours, **SAME_FORCE)
+    qd, sed, _ = run_ours(bed, ts, spinup, window, **ours)
+    qf, sef, wf = run_ours(bed, ts, spinup, window, **ours, impact_friction=FRICTION, **SAME_FORCE)
+    sim = spinup + window
+    print(f"| {ts} | {qy:.4g} +- {sey:.2g} | {qo:.4g} +- {seo:.2g} | {qd:.4g} +- {sed:.2g} | {qo / qy:.2f} | "
+          f"{wy / sim:.3g} | {wo / sim:.3g} | {wy / wo:.1f} | {qf:.4g} +- {sef:.2g} | {qf / qy:.2f} | "
+          f"{wf / sim:.3g} |", flush=True)
+    return {"shields": ts, "q_star_yade": qy, "q_star_yade_se": sey, "q_star_same_force": qo,
+            "q_star_same_force_se": seo, "q_star_default": qd, "q_star_default_se": sed,
+            "wall_per_sim_yade": wy / sim, "wall_per_sim_package": wo / sim, "speed_ratio": wy / wo,
+            "yade_steps": info["steps"], "yade_dt": info["dt"], "q_star_friction": qf,
+            "q_star_friction_se": sef, "wall_per_sim_friction": wf / sim}
+
+
+def print_means(rows, stages):
+    """Means over the beds per stage: q* of each code and setting, the ratios of the means, and the
+    spread of the per-bed ratios."""
+    print("Means over the beds:")
+    print()
+    print("| tau* | beds | q* YADE | q* package (same force) | ratio | q* package (impact friction) | ratio | "
+          "per-bed ratios with friction | YADE / package wall time |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for ts in stages:
+        sel = [r for r in rows if r["shields"] == ts]
+        qy = np.mean([r["q_star_yade"] for r in sel])
+        qo = np.mean([r["q_star_same_force"] for r in sel])
+        qf = np.mean([r["q_star_friction"] for r in sel])
+        per = " ".join(f"{r['q_star_friction'] / r['q_star_yade']:.2f}" for r in sel)
+        speed = sum(r["wall_per_sim_yade"] for r in sel) / sum(r["wall_per_sim_package"] for r in sel)
+        print(f"| {ts} | {len(sel)} | {qy:.4g} | {qo:.4g} | {qo / qy:.2f} | {qf:.4g} | {qf / qy:.2f} | {per} | "
+              f"{speed:.1f} |")
 
 
 if __name__ == "__main__":
