@@ -9,7 +9,6 @@ from .states import FIXED
 from .unmanaged import njit_uncounted
 
 
-# ------------------------------------------------------------------ bookkeeping
 @njit_uncounted
 def log_event(events, nev, counts, t, i, st_from, st_to, x, partner):
     """Count a state transition and log it while the event log has room."""

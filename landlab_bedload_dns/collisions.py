@@ -18,7 +18,6 @@ from .states import FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 from .unmanaged import njit_counted, njit_uncounted
 
 
-# ------------------------------------------------------------------ state choice
 @njit_counted
 def choose_moving_motion(i, x, v, ids, k, m_before, pos, gconst, state, contacts, vel, supports, par,
                          length, width, h):

@@ -15,7 +15,6 @@ from .states import FREE, ROLL1, ROLL2
 from .unmanaged import njit_uncounted
 
 
-# ------------------------------------------------------------------ events
 @njit_uncounted
 def _shift_of(j, shift):
     """The gap to grain ``j`` is counted from (:func:`note_start_overlaps`; 0 past the end of ``shift``)."""

@@ -1,5 +1,4 @@
-"""The flow forcing of the grains (numba; PHYSICS.md §3): turbulent factors, exposure and sheltering at a refresh.
-"""
+"""The flow forcing of the grains (numba; PHYSICS.md §3): turbulent factors, exposure and sheltering at a refresh."""
 
 import math
 import numpy as np
@@ -22,7 +21,6 @@ from .states import FIXED, FREE, REST
 from .unmanaged import njit_uncounted
 
 
-# ------------------------------------------------------------------ forcing
 @njit_uncounted
 def turbulence_at(t, fluct, par):
     """Normalised fluctuation ``f`` at time ``t`` from the record on its grid.

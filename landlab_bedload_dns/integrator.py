@@ -443,7 +443,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     return True
 
 
-# ------------------------------------------------------------------ forcing
+# ------------------------------------------------------------------ the step
 @njit(cache=True)
 def end_run(owned, par, nbf, counts, clock):
     """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off,

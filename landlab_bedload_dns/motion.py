@@ -317,7 +317,7 @@ def roll2_normal_forces(i, x, v, c1, c2, r1, r2, gconst, par):
     return n1, n2
 
 
-# ------------------------------------------------------------------ state choice
+# ------------------------------------------------------------------ the inertia of a moving state
 @njit_uncounted
 def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
     """Inertia that multiplies the speed of grain ``i`` in state ``st``."""
@@ -330,7 +330,7 @@ def effective_mass(i, st, x, ca, cb, pos, gconst, par, length, width):
     return translational_mass(i, gconst)
 
 
-# ------------------------------------------------------------------ forcing
+# ------------------------------------------------------------------ the motions supports allow
 @njit_uncounted
 def allowed_motion(g, st, x, d, pos, contacts, gconst, length, width):
     """Part of velocity change ``d`` that grain ``g``'s constraints allow (tangent to its supports)."""

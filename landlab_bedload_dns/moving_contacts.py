@@ -25,7 +25,7 @@ _PRESS_ITERS = 10      # Gauss-Seidel sweeps of the contact impulses between mov
 _MEET_ALLOWED = 0.1    # meet_at_start: least share of the normal the grains' allowed motions keep
 
 
-# ------------------------------------------------------------------ paths through the sub-step
+# ---------------------------------------------------------- meetings at a sub-step's start, the safety net, waiting
 @njit_uncounted
 def near_grains(g, tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand):
     """The grains (in ``cand``, by index) within ``2 tol`` of its radius of grain ``g``.
@@ -236,7 +236,7 @@ def stand_still(i, t_hold, margin, cand, pos, vel, state, contacts, gconst, par,
                 vel[j, a] = vj[a]
 
 
-# ------------------------------------------------------------------ one grain, one sub-step
+# ------------------------------------------------------------------ contacts on moving grains
 @njit_uncounted
 def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, par, length, width, ids, counts,
                          events, nev, traj, traj_i, stamp):
@@ -267,7 +267,7 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
     return True
 
 
-# ------------------------------------------------------------------ forcing
+# ------------------------------------------------------------------ contact impulses between touching moving grains
 @njit_uncounted
 def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, nbl, nbf,
                           cand, moving, nmov, slow_mover, tier, iso, pi, pj, pn, pk, plam, counts):

@@ -15,7 +15,6 @@ from .states import FREE, ROLL1, ROLL2
 from .unmanaged import njit_uncounted
 
 
-# ------------------------------------------------------------------ paths through the sub-step
 @njit_uncounted
 def on_path(j, state, traj_i, stamp):
     """Whether grain ``j`` moves along a path recorded for this sub-step (never: ``stamp`` < 0)."""
@@ -126,7 +125,7 @@ def start_path(j, t_left, static, pos, vel, state, contacts, traj, traj_i, stamp
     traj_i[j, TI_STAMP] = stamp
 
 
-# ------------------------------------------------------------------ one grain, one sub-step
+# ------------------------------------------------------------------ grains that stand on their path
 @njit_uncounted
 def stands(j, state, traj, traj_i, stamp):
     """Whether grain ``j`` stands for the rest of the sub-step: stationary, or a moving grain holding still.

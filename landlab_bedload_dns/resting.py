@@ -30,7 +30,7 @@ _HOLD_DET = 1e-6
 _HOLD_MARGIN = 1e-9
 
 
-# ------------------------------------------------------------------ bookkeeping
+# ------------------------------------------------------------------ tested ranges, holding ranges, supports
 @njit_uncounted
 def forget_tested_range(i, gconst):
     """The forcing of grain ``i`` changed: no turbulent factor is known to hold it."""
@@ -274,7 +274,7 @@ def come_to_rest(i, ids, k, state, contacts, vel, supports, gconst, par):
     write_supports(i, ids, k, supports)
 
 
-# ------------------------------------------------------------------ the step
+# ------------------------------------------------------------------ the REST re-test
 @njit(cache=True)
 def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0, head, nxt,
                    buf, moving, slot, nmov, dirty, dirty_list, ndirty, counts, events, nev, r_max, exposed,
@@ -348,7 +348,7 @@ def retest_resting(t, pos, vel, state, contacts, supports, gconst, par, length, 
                             nxt, buf, length, width, r_max)
 
 
-# ------------------------------------------------------------------ forcing
+# ------------------------------------------------------------------ settling of slow grains; static thresholds
 @njit_uncounted
 def _held(i, pos, gconst, state, par, slow, length, width, levels, z0, head, nxt, cand, ids, centres, rsum, forces):
     """Number of carriers of slow grain ``i`` if they hold it at rest, else 0."""

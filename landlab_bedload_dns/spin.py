@@ -1,5 +1,4 @@
-"""Grain spin (numba; option ``track_spin``): the spin a rolling grain has, and the one a free grain keeps.
-"""
+"""Grain spin (numba; option ``track_spin``): the spin a rolling grain has, and the one a free grain keeps."""
 
 from numba import njit
 
@@ -11,7 +10,6 @@ from .states import FREE, ROLL1, ROLL2
 from .unmanaged import njit_uncounted
 
 
-# ------------------------------------------------------------------ spin (track_spin)
 @njit_uncounted
 def _groove_spin_axis(x, c1, c2):
     """For rolling in the groove of supports at ``c1``, ``c2``: the unit tangent ``t`` of the centre's circle (as

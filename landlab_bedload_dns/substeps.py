@@ -1,5 +1,4 @@
-"""Sub-step counts (numba; PHYSICS.md §5): how many sub-steps a step takes, slow movers, isolated free grains.
-"""
+"""Sub-step counts (numba; PHYSICS.md §5): how many sub-steps a step takes, slow movers, isolated free grains."""
 
 import math
 import numpy as np
@@ -18,7 +17,6 @@ from .unmanaged import njit_counted, njit_uncounted
 _ISOLATION_SAFETY = 2.0
 
 
-# ------------------------------------------------------------------ forcing
 @njit_counted
 def order_downstream_first(work, n_work, moving, nm, slot, listed, pos):
     """Write the ``nm`` moving grains into ``work``, the one farthest downstream (largest x) first.
