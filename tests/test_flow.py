@@ -493,27 +493,38 @@ def test_surface_update_when_covering_grains_leave_and_arrive():
     np.testing.assert_array_equal(updated, full)
 
 
-@pytest.mark.parametrize("amplitude", [0.0, 1.0])
-def test_forcing_only_exposed_grains_is_exact(amplitude):
-    """Buried grains (no part above the datum plus z0) get no fluid force, their turbulent factor is not set,
-    and a datum move does not queue them for a REST test: the run equals, to the last bit, the run that treats
-    every stationary grain as exposed (the log law is zero below the datum, so their drag is zero there)."""
+def runs_with_and_without(skip, amplitude):
+    """The same mobile bed run 0.15 s with the patch skip ``skip`` on and off: ``{on: (patch, result)}``."""
     bed = GrainBed.deposit(length=0.1, width=0.05, d50=0.005, sigma_phi=0.5, layers=3, seed=2)
     runs = {}
     for on in (True, False):
         p = Patch(bed, shields=0.08, turbulence="synthetic" if amplitude else None, amplitude=amplitude, seed=2)
-        p.set_skips(buried=on)
+        p.set_skips(**{skip: on})
         runs[on] = (p, p.run(duration=0.15))
-    (p1, r1), (p0, r0) = runs[True], runs[False]
-    d1, d0 = r1.diagnostics, r0.diagnostics
-    assert sum(d1["transitions"]["REST"].values()) >= 20           # grains were entrained
-    assert (p1._gconst[:, G_EXPOSED] == 0).sum() > 0.3 * bed.n_grains     # a buried part of the bed
-    assert d1["rest_retests"] < d0["rest_retests"]                 # fewer tests with the buried skipped
+    return runs
+
+
+def assert_same_run(a, b):
+    """Two (patch, result) pairs ended in the same bed, with the same flux series and events, to the last bit."""
+    (p1, r1), (p0, r0) = a, b
     np.testing.assert_array_equal(p1.bed.positions, p0.bed.positions)
     np.testing.assert_array_equal(p1.bed.velocities, p0.bed.velocities)
     np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
     np.testing.assert_array_equal(r1.flux_series, r0.flux_series)
     np.testing.assert_array_equal(r1.events, r0.events)
+
+
+@pytest.mark.parametrize("amplitude", [0.0, 1.0])
+def test_forcing_only_exposed_grains_is_exact(amplitude):
+    """Buried grains (no part above the datum plus z0) get no fluid force, their turbulent factor is not set,
+    and a datum move does not queue them for a REST test: the run equals, to the last bit, the run that treats
+    every stationary grain as exposed (the log law is zero below the datum, so their drag is zero there)."""
+    runs = runs_with_and_without("buried", amplitude)
+    d1, d0 = runs[True][1].diagnostics, runs[False][1].diagnostics
+    assert sum(d1["transitions"]["REST"].values()) >= 20           # grains were entrained
+    assert (runs[True][0]._gconst[:, G_EXPOSED] == 0).sum() > 0.3 * runs[True][0].bed.n_grains   # a buried part
+    assert d1["rest_retests"] < d0["rest_retests"]                 # the buried grains are not tested
+    assert_same_run(runs[True], runs[False])
 
 
 @pytest.mark.parametrize("amplitude", [0.0, 1.0])
@@ -521,18 +532,8 @@ def test_skipping_unchanged_resting_grains_is_exact(amplitude):
     """A resting grain is re-tested only when its factor leaves the range it withstands, or a support leaves,
     or it was jammed to rest without passing the test: the run equals, to the last bit, the run that re-tests
     every resting grain at every step (steady flow with the fluid's feedback, and turbulence)."""
-    bed = GrainBed.deposit(length=0.1, width=0.05, d50=0.005, sigma_phi=0.5, layers=3, seed=2)
-    runs = {}
-    for on in (True, False):
-        p = Patch(bed, shields=0.08, turbulence="synthetic" if amplitude else None, amplitude=amplitude, seed=2)
-        p.set_skips(unchanged_resting=on)
-        runs[on] = (p, p.run(duration=0.15))
-    (p1, r1), (p0, r0) = runs[True], runs[False]
-    d1, d0 = r1.diagnostics, r0.diagnostics
+    runs = runs_with_and_without("unchanged_resting", amplitude)
+    d1, d0 = runs[True][1].diagnostics, runs[False][1].diagnostics
     assert sum(d1["transitions"]["REST"].values()) >= 20           # grains were entrained
     assert d1["rest_retests"] < 0.1 * d0["rest_retests"]
-    np.testing.assert_array_equal(p1.bed.positions, p0.bed.positions)
-    np.testing.assert_array_equal(p1.bed.velocities, p0.bed.velocities)
-    np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
-    np.testing.assert_array_equal(r1.flux_series, r0.flux_series)
-    np.testing.assert_array_equal(r1.events, r0.events)
+    assert_same_run(runs[True], runs[False])
