@@ -93,11 +93,11 @@ def main(argv=None):
     warnings.simplefilter("ignore")
     stages = (0.1,) if args.quick else (0.06, 0.1, 0.2, 0.4)
     spinup, window = (0.01, 0.02) if args.quick else (0.1, 0.3)
-    Patch(GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=1),
-          shields=0.1).run(duration=0.005)                          # compile outside the timings
+    beds = [GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=seed)
+            for seed in range(1, args.beds + 1)]
+    Patch(beds[0], shields=0.1).run(duration=0.005)                 # compile outside the timings
     rows = []
-    for seed in range(1, args.beds + 1):
-        bed = GrainBed.deposit(length=20 * 0.005, width=10 * 0.005, d50=0.005, sigma_phi=0.0, layers=4, seed=seed)
+    for seed, bed in enumerate(beds, start=1):
         print(f"bed {seed}: {bed.n_grains} uniform 5 mm grains ({int(bed.fixed.sum())} fixed), {spinup} s spin-up, "
               f"{window} s window")
         print()
