@@ -8,8 +8,9 @@ Run: ``python benchmarks/flow_speed.py [--quick]``.  One core.  Prints three Mar
    grain-sub-steps, located events, REST re-tests).  The same spun-up patch, copied, runs the
    window with every moving grain on the sub-steps of the fastest (``substep_rates="shared"``)
    and with ``"two_rate"``, each at the default sub-step fraction (c = 0.05: no grain travels more
-   than c D_min in a sub-step) and at c = 0.2: the speed-up is the ratio of the wall time to the
-   default's, and q* of each window shows what the setting changes (within one window's noise;
+   than c D_min in a sub-step) and at c = 0.2, and with ``"multi_rate"`` at c = 0.05: the speed-up
+   is the ratio of the wall time to the first row's, and q* of each window shows what the setting
+   changes (within one window's noise;
    ``benchmarks/paired.py`` compares settings over beds).
 2. What parts of a step cost at tau* = 0.1 (steady): the same spun-up patch, copied, run over the
    same window with the moving grains' sheltering update switched off, and with the drag taken at
@@ -26,7 +27,7 @@ import copy
 import time
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import P_CENTRE, P_SHELTER, P_SUBSTEP, P_TWO_RATE
+from landlab_bedload_dns.options import P_CENTRE, P_SHELTER, P_SUBSTEP, P_RATES, SUBSTEP_RATES
 
 
 def timed(patch, duration):
@@ -59,9 +60,10 @@ def main(argv=None):
                 spun = copy.deepcopy(patch)
             scenes[f"{tau}, {'A = 1' if turb else 'steady'}"] = copy.deepcopy(patch)
             base = None
-            for c, rates in ((0.05, "shared"), (0.05, "two_rate"), (0.2, "shared"), (0.2, "two_rate")):
+            for c, rates in ((0.05, "shared"), (0.05, "two_rate"), (0.05, "multi_rate"), (0.2, "shared"),
+                             (0.2, "two_rate")):
                 p = copy.deepcopy(patch)
-                p._par[P_TWO_RATE] = 1.0 if rates == "two_rate" else 0.0
+                p._par[P_RATES] = SUBSTEP_RATES[rates]
                 p._par[P_SUBSTEP] = c
                 wall, res = timed(p, window)
                 base = base or wall

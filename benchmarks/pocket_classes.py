@@ -1,6 +1,7 @@
 """Pocket friction angles and exposure factors by D/D50 class on the evolved reference beds (issue 4).
 
-Run: ``python benchmarks/pocket_classes.py [--shields 0.1] [--seed 1 2 3 4 5 6] [--spinup 1.5] [--duration 1]``.
+Run: ``python benchmarks/pocket_classes.py [--shields 0.1] [--seed 1 2 3 4 5 6] [--spinup 1.5] [--duration 1]
+[--substep-rates two_rate]``.
 
 Each bed (synthetic turbulence A = 1, the package's defaults) runs the validation protocol; the
 exposed resting grains of the evolved beds are pooled by class (median and 16-84 % band of the pocket
@@ -13,6 +14,7 @@ import argparse
 
 import numpy as np
 
+from landlab_bedload_dns.options import SUBSTEP_RATES, PhysicsOptions
 from _scene import reference_patch  # (benchmarks/ is on the path)
 
 
@@ -54,10 +56,12 @@ def main(argv=None):
     p.add_argument("--seed", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
     p.add_argument("--spinup", type=float, default=1.5)
     p.add_argument("--duration", type=float, default=1.0)
+    p.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=sorted(SUBSTEP_RATES),
+                   help="PhysicsOptions.substep_rates")
     args = p.parse_args(argv)
     beds = []
     for seed in args.seed:
-        patch = reference_patch(seed, args.shields)
+        patch = reference_patch(seed, args.shields, substep_rates=args.substep_rates)
         res = patch.run(duration=args.duration, spinup=args.spinup)
         bed = patch.bed
         beds.append((res.pocket_angles, res.pocket_angle_diameters / bed.d50, res.exposure_factors,

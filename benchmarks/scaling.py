@@ -20,12 +20,13 @@ import warnings
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
+from landlab_bedload_dns.options import SUBSTEP_RATES, PhysicsOptions
 from _results import write_rows
 
 
 
-def cost(bed, shields, spinup, window):
-    patch = Patch(bed, shields=shields, turbulence="synthetic", seed=1)
+def cost(bed, shields, spinup, window, substep_rates=PhysicsOptions.substep_rates):
+    patch = Patch(bed, shields=shields, turbulence="synthetic", seed=1, substep_rates=substep_rates)
     patch.run(duration=spinup)
     t0 = time.perf_counter()
     res = patch.run(duration=window)
@@ -37,7 +38,10 @@ def cost(bed, shields, spinup, window):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two small beds, short windows")
+    parser.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=sorted(SUBSTEP_RATES),
+                        help="PhysicsOptions.substep_rates (another than the default writes scaling_<rates>.csv)")
     args = parser.parse_args(argv)
+    rates = args.substep_rates
     warnings.simplefilter("ignore")
     sizes = [(16, 8), (24, 12)] if args.quick else [(16, 8), (40, 20), (80, 40), (160, 80)]
     spinup, window = (0.005, 0.005) if args.quick else (0.3, 0.1)
@@ -48,7 +52,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     for lx, ly in sizes:
         bed = GrainBed.deposit(length=lx * 0.005, width=ly * 0.005, d50=0.005, sigma_phi=0.5, layers=4, seed=1)
-        c, moving, q, us = cost(bed, 0.1, spinup, window)
+        c, moving, q, us = cost(bed, 0.1, spinup, window, rates)
         rows.append({"sweep": "grains", "patch": f"{lx}x{ly}", "grains": bed.n_grains, "shields": 0.1,
                      "wall_per_sim_s": c, "moving": moving, "q_star": q, "us_per_grain_substep": us})
         print(f"| {lx} x {ly} | {bed.n_grains} | {c:.3g} | {moving:.0f} | {us:.2f} | {q:.3g} |", flush=True)
@@ -70,7 +74,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     stage_rows = []
     for ts in stages:
-        cst, moving, q, us = cost(bed, ts, spinup, window)
+        cst, moving, q, us = cost(bed, ts, spinup, window, rates)
         stage_rows.append({"sweep": "stage", "patch": f"{ref[0]}x{ref[1]}", "grains": bed.n_grains, "shields": ts,
                            "wall_per_sim_s": cst, "moving": moving, "q_star": q, "us_per_grain_substep": us})
         print(f"| {ts} | {bed.n_grains} | {moving:.0f} | {moving / bed.n_grains:.3f} | {cst:.3g} | {q:.3g} |",
@@ -83,7 +87,7 @@ def main(argv=None):
               f"{np.polyfit(np.log(m[ok]), np.log(cs[ok]), 1)[0]:.2f} over the stages")
     rows += stage_rows
     if not args.quick:
-        write_rows("scaling", rows)
+        write_rows("scaling" if rates == PhysicsOptions.substep_rates else f"scaling_{rates}", rows)
 
 
 if __name__ == "__main__":

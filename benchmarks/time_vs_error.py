@@ -78,7 +78,7 @@ def analytic_rows(steps):
 
 
 # the reference scene's settings: the package's defaults, and the converged run every variant is judged against
-DEFAULTS = {"dt": 1e-3, "substep_fraction": 0.05, "substep_rates": "two_rate", "flow_update_interval": 0.01}
+DEFAULTS = {"dt": 1e-3, "substep_fraction": 0.05, "substep_rates": "multi_rate", "flow_update_interval": 0.01}
 # (the flow refreshed at every step of the converged run)
 CONVERGED = {"dt": 5e-4, "substep_fraction": 0.025, "substep_rates": "shared", "flow_update_interval": 5e-4}
 # (label, settings, patch in D50): every variant changes one thing of the defaults
@@ -90,6 +90,7 @@ VARIANTS = [
     ("refresh 5 ms", {"flow_update_interval": 0.005}, (40, 20)),
     ("c 0.1", {"substep_fraction": 0.1}, (40, 20)),
     ("c 0.2", {"substep_fraction": 0.2}, (40, 20)),
+    ("two rates", {"substep_rates": "two_rate"}, (40, 20)),
     ("shared rates", {"substep_rates": "shared"}, (40, 20)),
     ("patch 20x10", {}, (20, 10)),
 ]

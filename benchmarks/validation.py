@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import PhysicsOptions
+from landlab_bedload_dns.options import SUBSTEP_RATES, PhysicsOptions
 from _results import RESULTS, refuse_other_columns  # (benchmarks/ is on the path)
 
 FIELDS = ["sweep", "shields", "amplitude", "turbulence", "length_d50", "width_d50", "layers", "sigma_phi",
@@ -104,7 +104,7 @@ def main(argv=None):
                    help="how moving grains meet within a sub-step (PhysicsOptions.moving_contacts)")
     p.add_argument("--impact-friction", type=float, default=0.0,
                    help="PhysicsOptions.impact_friction (0: the paper's frictionless rebound)")
-    p.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=["shared", "two_rate"],
+    p.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=sorted(SUBSTEP_RATES),
                    help="PhysicsOptions.substep_rates")
     p.add_argument("--substep-fraction", type=float, default=PhysicsOptions.substep_fraction,
                    help="PhysicsOptions.substep_fraction: the most a moving grain travels in a sub-step, in D_min")

@@ -71,17 +71,20 @@ from .moving_contacts import (
 from .neighbours import build_lists, F_CELLS, F_LISTED, neighbours, new_lists
 from .options import (
     P_AMP, P_FB_DZ, P_FB_FLOOR, P_FB_MIN_SPEED, P_FB_TIME, P_FC_EPOCH, P_FEEDBACK, P_FLOW_KIND, P_GX, P_ISOLATED,
-    P_MAX_SUBSTEPS, P_MU_IMPACT, P_NEIGHBOUR_LISTS, P_PATHS, P_RETEST_ALL, P_RHO, P_RHO_S, P_SHELTER, P_SUBSTEP,
-    P_TWO_RATE, P_USTAR, P_Z0, P_ZD,
+    P_MAX_SUBSTEPS, P_MU_IMPACT, P_NEIGHBOUR_LISTS, P_PATHS, P_RATES, P_RETEST_ALL, P_RHO, P_RHO_S, P_SHELTER,
+    P_SUBSTEP, P_USTAR, P_Z0, P_ZD, RATES_MULTI, RATES_SHARED, RATES_TWO,
 )
 from .paths import has_path, on_path, path_centre, path_point, rolls_on_moving, start_path
 from .resting import come_to_rest, forget_tested_range, retest_resting, settle_slow_grains, stationary_touching
 from .spin import note_spin, set_spin
 from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
-from .substeps import advance_isolated_grains, idle_in, mark_slow_movers, order_downstream_first, substep_count
+from .substeps import (
+    advance_isolated_grains, assign_rounds, idle_in, mark_slow_movers, order_downstream_first, substep_count,
+)
 from .unmanaged import borrowed, hold, njit_uncounted
 
 _MAX_EVENTS = 16
+_MAX_ROUNDS = 64      # rounds of a step (multi_rate: n_sub halved down to 1)
 # neighbour lists: room for this many entries a grain, and their skin in sub-step travels
 # (c D_min): per sub-step of the step, and on top
 _NB_ENTRIES = 64
@@ -95,7 +98,7 @@ _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it 
 @njit_uncounted
 def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst, par, length, width, levels, z0,
                   head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov, counts, fdiag, events, nev, ids, centres,
-                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock, dirty, dirty_list, ndirty, shift):
+                  rsum, margin, traj, traj_i, stamp, queue, qinfo, clock, dirty, dirty_list, ndirty, shift, round_of):
     """Move grain ``i`` from where it stands, ``t_left0`` before the end of the sub-step ``[t, t + h]``, to its end.
 
     Events on the way are resolved in time order: other moving grains are met
@@ -103,7 +106,8 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
     (m) being the farthest one can be from where it now stands.  The grain's
     own path is recorded in ``traj`` as it goes.  ``clock``: :mod:`.costs`.  A grain jammed at rest is
     queued for the REST test of the next step (``dirty``).  ``shift``: a work
-    array of a float per grain (:func:`note_start_overlaps`).
+    array of a float per grain (:func:`note_start_overlaps`); ``round_of``: the
+    round of the step each grain takes its sub-steps in (:func:`resolve_impact`).
     """
     lap(clock, PH_INTEGRATION)
     t_left = t_left0
@@ -245,7 +249,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
         elif not resolve_impact(i, partner, st, x, v, ca, cb, m0, t_event, t_left, h, pos, vel, state, contacts,
                                 supports, gconst, par, length, width, cand, ncand, moving, slot, nmov, counts, events,
                                 nev, ids, centres, rsum, levels, z0, head, nxt, gclass, nbl, nbf, margin, traj, traj_i,
-                                stamp, queue, qinfo, fdiag, shift[:0]):
+                                stamp, queue, qinfo, fdiag, shift[:0], round_of):
             counts[C_WAITED] += 1
             break           # the partner moves away, or holds it: wait, the rest of this sub-step
         if is_stationary(state[i]):
@@ -264,7 +268,7 @@ def advance_grain(i, h, t, t_left0, pos, vel, state, contacts, supports, gconst,
 @njit_uncounted
 def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, contacts, supports, gconst, par,
                    length, width, cand, ncand, moving, slot, nmov, counts, events, nev, ids, centres, rsum, levels, z0,
-                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo, fdiag, no_shift):
+                   head, nxt, gclass, nbl, nbf, margin, traj, traj_i, stamp, queue, qinfo, fdiag, no_shift, round_of):
     """Resolve the impact of moving grain ``i`` on grain ``m``, ``t_left`` before the sub-step ends (PHYSICS.md §4).
 
     A moving ``m`` is met where its path puts it at that time; if it has
@@ -272,7 +276,9 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
     (``queue``, ``qinfo``: length, capacity, whether a grain sitting out the
     sub-step joins it when met) to go on from there; if it has yet
     to get there, it is taken there when nothing is in the way (``cand`` is
-    overwritten).  Returns
+    overwritten); a partner sitting out the sub-step joins it from the impact on
+    when it belongs to a round still to come (``qinfo[2]`` is the first such
+    round plus one, 0 for none; ``round_of``).  Returns
     False, changing nothing, when the pair separates (an overlap within the
     tolerance of the event search), and False when a holding partner and the
     grain's stationary contacts hold it still (:data:`HELD`, velocity zero).
@@ -305,7 +311,7 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
             # already separating (to within 0.1 % of the rate asked): nothing to exchange
             counts[C_SEPARATING] += 1
             if stamp >= 0 and not has_path(m, traj_i, stamp):
-                counts[C_SEPARATING_IDLE] += 1      # m sits the sub-step out (substep_rates="two_rate")
+                counts[C_SEPARATING_IDLE] += 1      # m sits the sub-step out (substep_rates)
             return False
         j_imp = (vn + v_sep) / w
         vi_new = add_scaled(v, j_imp / mi, pn_i)
@@ -327,9 +333,10 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
         # (momentum the pair loses through the supports: the impulse acts on the motions they allow)
         fdiag[F_MB_PAIRS] += (translational_mass(i, gconst) * (vi_new[0] - v[0])
                               + translational_mass(m, gconst) * (vm_new[0] - vm[0]))
-        if qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and qinfo[0] < qinfo[1]:
-            # m sits out this sub-step (substep_rates="two_rate"): met where it stands, it
-            # joins the sub-step from the impact on
+        if (qinfo[2] > 0 and stamp >= 0 and not has_path(m, traj_i, stamp) and round_of[m] >= qinfo[2]
+                and qinfo[0] < qinfo[1]):
+            # m sits out this sub-step in a later round (substep_rates): met where it
+            # stands, it joins the sub-step from the impact on
             traj[m, T_REM] = t_left
             start_path(m, t_left, False, pos, vel, state, contacts, traj, traj_i, stamp)
             queue[qinfo[0]] = m
@@ -523,8 +530,9 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
              np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64),
-             np.empty(n, dtype=np.int64), np.zeros(1, dtype=np.int64))
-    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.zeros(n))
+             np.empty(n, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64),
+             np.empty(_MAX_ROUNDS, dtype=np.int64))
+    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.zeros(n), np.empty(n))
     own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
              np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
              np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
@@ -534,8 +542,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     own_2[3][:n] = 0.0
     own_2i[0][:n] = -1
     own_2i[0][-1] = -1
-    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_),
-             np.zeros(n, dtype=np.bool_))
+    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
     # the fluid's loss to the moving grains (:mod:`.feedback`): this step's drag by bin, the stress profile
     own_fb = (np.zeros(FB_BINS), np.ones(FB_BINS), np.zeros(FB_BINS + 1))
     step_drag, phi, deficit = borrowed(own_fb[0]), borrowed(own_fb[1]), borrowed(own_fb[2])
@@ -549,20 +556,22 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     step_of, iso_list = borrowed(own_i[9]), borrowed(own_i[10])
     # the grains whose turbulent factor is set each step (:func:`.bookkeeping.list_exposed`)
     exposed, n_exposed = borrowed(own_i[11]), borrowed(own_i[12])
+    # the round of the step each moving grain takes its sub-steps in, and each round's count of them
+    round_of, round_rate = borrowed(own_i[13]), borrowed(own_i[14])
     n_exposed[0] = list_exposed(state, gconst, exposed)
-    pair_lam, rsum, shift = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2])
+    pair_lam, rsum, shift, bound = borrowed(own_f[0]), borrowed(own_f[1]), borrowed(own_f[2]), borrowed(own_f[3])
     pair_n, pair_k, centres, traj, start, step_x = borrowed(own_2[0]), borrowed(own_2[1]), borrowed(own_2[2]), \
         borrowed(own_2[3]), borrowed(own_2[4]), borrowed(own_2[5])
     iso_path = borrowed(own_2[6])
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
-    slow, listed, slow_mover, iso = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2]), borrowed(own_b[3])
+    slow, listed, iso = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
     # the moving grains' neighbour lists, made anew each step (:mod:`.neighbours`)
     own_nb = new_lists(n, _NB_ENTRIES * n, par[P_NEIGHBOUR_LISTS] > 0.0)
     nbl, nbf = borrowed(own_nb[0]), borrowed(own_nb[1])
     n_work = 0
     stamp = 0 if paths else -1
     margin = 2.0 * par[P_SUBSTEP] * d_min if paths else 0.0
-    two_rate = paths and par[P_TWO_RATE] > 0.0
+    rates = int(par[P_RATES]) if paths else RATES_SHARED        # (the other rates need the paths)
     area = length * width
     sheltered = par[P_SHELTER] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     v_visible = _VISIBLE_SPEED * par[P_USTAR]
@@ -614,7 +623,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         if n_sub > par[P_MAX_SUBSTEPS]:
             end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
-        h = dt / n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
         # the fastest travels in the step (the query's offset and the others' drift share it) and
         # three sub-step travels (a query's reach beyond the radius)
@@ -625,38 +633,55 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         p_iso = _px(moving, nmov, vel, gconst, iso, False)
         n_iso = 0
         if par[P_ISOLATED] > 0.0:
-            slow_limit = SLOW_TRAVEL * par[P_SUBSTEP] * d_min if two_rate and n_sub > 1 else -1.0
-            n_iso = advance_isolated_grains(dt, n_sub, slow_limit, d_min, moving, nmov, pos, vel, state, gconst, par,
-                                            length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, iso,
-                                            iso_list, iso_path, counts)
+            slow_limit = SLOW_TRAVEL * par[P_SUBSTEP] * d_min if rates != RATES_SHARED and n_sub > 1 else -1.0
+            n_iso = advance_isolated_grains(dt, n_sub, slow_limit, rates == RATES_MULTI, d_min, moving, nmov, pos,
+                                            vel, state, gconst, par, length, width, levels, z0, head, nxt, gclass, nbl,
+                                            nbf, cand, iso, iso_list, iso_path, counts)
         fdiag[F_MB_ISOLATED] += _px(moving, nmov, vel, gconst, iso, False) - p_iso
         track = n_iso < nmov[0]     # some grain takes the sub-steps: keep their phases' budget (else none)
         lap(clock, PH_LISTS)
         build_lists(step0 + step, moving, nmov[0], iso, pos, gconst, skin, length, width, levels, z0, head, nxt, buf,
                     nbl, nbf)
         # two rates: grains that one sub-step of the whole step keeps within c D_min / 10,
-        # and that no fast grain can reach, take that one, after the others' sub-steps
+        # and that no fast grain can reach, take that one, after the others' sub-steps;
+        # multi_rate: each group of grains that may meet takes the sub-steps its fastest needs
         lap(clock, PH_TWO_RATES)
-        n_slow = 0
-        if two_rate and n_sub > 1:
-            n_slow = mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, slow_mover,
-                                      levels, z0, head, nxt, nbl, nbf, cand, buf, length, width)
-        for sub_i in range(n_sub + (1 if n_slow > 0 else 0)):
-            slow_round = sub_i == n_sub
-            tier = -1 if n_slow == 0 else (1 if slow_round else 0)
-            h_s = dt if slow_round else h
-            t_sub = t if slow_round else t + sub_i * h
+        n_rounds = 1
+        round_rate[0] = n_sub
+        if rates == RATES_MULTI and n_sub > 1:
+            n_rounds = assign_rounds(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, iso, round_of,
+                                     round_rate, bound, pair_i, pair_j, levels, z0, head, nxt, nbl, nbf, cand, length,
+                                     width)
+        elif rates == RATES_TWO and n_sub > 1:
+            if mark_slow_movers(dt, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, round_of, levels, z0,
+                                head, nxt, nbl, nbf, cand, buf, length, width) > 0:
+                n_rounds = 2
+                round_rate[1] = 1
+        n_total = 0
+        for k in range(n_rounds):
+            n_total += round_rate[k]
+        rnd = 0             # the round of this sub-step, and its sub-step in the round
+        sub_k = 0
+        for sub_i in range(n_total):
+            if sub_k == round_rate[rnd]:
+                rnd += 1
+                sub_k = 0
+            tier = -1 if n_rounds == 1 else rnd
+            h_s = dt / round_rate[rnd]
+            t_sub = t + sub_k * h_s
+            sub_k += 1
             if tier >= 0 and sub_i > 0:
-                # a slow grain that joined the last sub-step when it was met stays with the others
+                # a grain of a later round that joined the last sub-step when it was met stays in that one's round
+                prev = rnd if sub_k > 1 else rnd - 1
                 for q in range(nmov[0]):
                     g = moving[q]
-                    if slow_mover[g] and has_path(g, traj_i, stamp):
-                        slow_mover[g] = False
+                    if round_of[g] > prev and has_path(g, traj_i, stamp):
+                        round_of[g] = prev
             counts[C_SUBSTEPS] += 1
             lap(clock, PH_MOVING_CONTACTS)
             p_a = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  nbl, nbf, cand, moving, nmov, slow_mover, tier, iso, pair_i, pair_j, pair_n,
+                                  nbl, nbf, cand, moving, nmov, round_of, tier, iso, pair_i, pair_j, pair_n,
                                   pair_k, pair_lam, counts)
             p_b = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
             fdiag[F_MB_PRESSED] += p_b - p_a
@@ -667,14 +692,14 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 traj_i[traj_i.shape[0] - 1, 0] = 0
             qinfo[0] = 0
             qinfo[1] = min(queue.shape[0], 4 * nm + 16)
-            qinfo[2] = 1 if tier == 0 else 0
+            qinfo[2] = tier + 1 if 0 <= tier < n_rounds - 1 else 0     # later rounds' grains join when met
             # grains ahead first: a grain that follows another mostly meets it
             # after it has gone its way
             for q in range(nm):
                 g = moving[q]
                 if iso[g]:
                     continue        # it went its whole step (advance_isolated_grains)
-                idle = idle_in(g, tier, slow_mover)     # it stands, and is met, where it is
+                idle = idle_in(g, tier, round_of)       # it stands, and is met, where it is
                 if not idle:
                     traj[g, T_REM] = h_s
                 if paths:
@@ -708,7 +733,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 code = advance_grain(i, h_s, t_sub, traj[i, T_REM], pos, vel, state, contacts, supports, gconst, par,
                                      length, width, levels, z0, head, nxt, gclass, nbl, nbf, cand, moving, slot, nmov,
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
-                                     queue, qinfo, clock, dirty, dirty_list, ndirty, shift)
+                                     queue, qinfo, clock, dirty, dirty_list, ndirty, shift, round_of)
                 if code != OK:
                     end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
                     return code, step, i

@@ -28,7 +28,8 @@ RESTITUTION_MODELS = {"stokes": 0, "constant": 1}
 DRAG_EVALUATIONS = {"profile": 0, "centre": 1}
 MODES = {"roll": 0, "slide": 1}
 MOVING_CONTACTS = {"wait": 0, "paths": 1}
-SUBSTEP_RATES = {"shared": 0, "two_rate": 1}
+RATES_SHARED, RATES_TWO, RATES_MULTI = 0, 1, 2
+SUBSTEP_RATES = {"shared": RATES_SHARED, "two_rate": RATES_TWO, "multi_rate": RATES_MULTI}
 
 # indices into the packed parameter array read by the kernels
 (P_RHO_S, P_RHO, P_NU, P_GX, P_GY, P_GZ, P_CM, P_MODE, P_DRAG_ON, P_DRAG_LAW, P_CD, P_REST_MODEL,
@@ -45,7 +46,7 @@ P_PATHS = 36
 # the kernel's force-cache epoch: positive while run_steps runs, negative (cache off) outside it
 P_FC_EPOCH = 37
 P_MU_IMPACT = 38
-P_TWO_RATE = 39
+P_RATES = 39
 # benchmark switch set by Patch.set_skips: the moving grains' neighbour lists (1) or cell queries only (0)
 P_NEIGHBOUR_LISTS = 40
 # benchmark switch set by Patch.set_skips: isolated free grains take a step's sub-steps in one go (1) or not (0)
@@ -194,21 +195,28 @@ class PhysicsOptions:
         overlaps one it separates from waits for the rest of the sub-step:
         faster at high stage, but dense moving layers stall and q* saturates
         below the published relations from tau* = 0.2 (docs/validation.md).
-    substep_rates : {"two_rate", "shared"}
-        ``"two_rate"`` (default since 2026-12-17): the grains that one
+    substep_rates : {"multi_rate", "two_rate", "shared"}
+        ``"multi_rate"`` (default since 2026-12-18): each moving grain takes
+        the fewest of ``n``, ``n/2``, ... 1 sub-steps (``n`` the count the
+        fastest grain needs) that keeps it within ``c D_min`` a sub-step;
+        grains that may meet within the step take the larger count of the
+        two; each count is a round of the step, the grains of the other
+        rounds standing (``moving_contacts="paths"`` only).  Over twelve
+        beds at tau* = 0.06-0.3 q* is 0.98-1.07x that of two rates (within
+        1.8 standard errors), halving the step moves it by 0.2 standard
+        errors, and it takes 1.06-1.26x less wall time (docs/validation.md,
+        first section).
+        ``"two_rate"`` (the default from 2026-12-17): the grains that one
         sub-step of the whole step keeps within ``c D_min / 10`` (from their
         velocity and force at the step's start) and that no fast grain can
         reach within the step take that one sub-step, after the others'
         sub-steps; in those they stand where they are, exchange impulses
-        when met and join the others from then on (with
-        ``moving_contacts="paths"`` only).  ``"shared"``: every moving grain
-        takes the sub-steps the fastest one needs (the default before, and
-        the reference the option was checked against).  Two rates are
-        1.2-1.6x faster on the reference bed at tau* = 0.1-0.2; q* 0.98-1.07x
-        the shared rate's over six beds at tau* = 0.06-0.3 (within 1.3
-        standard errors, as close as a mere change of summation order
-        comes), halving the step moves it by 0.7 standard errors
-        (docs/validation.md, 1e).
+        when met and join the others from then on.  ``"shared"``: every
+        moving grain takes the sub-steps the fastest one needs (the default
+        before, and the reference two rates were checked against).  Two
+        rates are 1.2-1.6x faster than one on the reference bed at tau* =
+        0.1-0.2; q* 0.98-1.07x the shared rate's over six beds at tau* =
+        0.06-0.3 (within 1.3 standard errors) (docs/validation.md, 1e).
     """
 
     rho_s: float = 2650.0
@@ -247,7 +255,7 @@ class PhysicsOptions:
     substep_fraction: float = 0.05
     max_substeps: int = 10000
     moving_contacts: str = "paths"
-    substep_rates: str = "two_rate"
+    substep_rates: str = "multi_rate"
 
     def __post_init__(self):
         positive("rho_s", self.rho_s)
@@ -351,7 +359,7 @@ class PhysicsOptions:
         a[P_FL_DT] = 1.0
         a[P_FLUID_ACC] = 1.0 if self.fluid_acceleration else 0.0
         a[P_PATHS] = MOVING_CONTACTS[self.moving_contacts]
-        a[P_TWO_RATE] = SUBSTEP_RATES[self.substep_rates]
+        a[P_RATES] = SUBSTEP_RATES[self.substep_rates]
         a[P_NEIGHBOUR_LISTS] = 1.0
         a[P_ISOLATED] = 1.0
         a[P_FEEDBACK] = 1.0 if self.fluid_feedback else 0.0

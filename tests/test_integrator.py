@@ -445,7 +445,8 @@ def kinetic_potential_energy(res, patch_bed):
 
 
 @pytest.mark.parametrize("moving_contacts, substep_rates, n_cloud", [
-    ("wait", "shared", 40), ("paths", "shared", 40), ("paths", "shared", 400), ("paths", "two_rate", 400)])
+    ("wait", "shared", 40), ("paths", "shared", 40), ("paths", "shared", 400), ("paths", "two_rate", 400),
+    ("paths", "multi_rate", 400)])
 def test_energy_never_increases_without_flow(moving_contacts, substep_rates, n_cloud):
     """Still water, ``track_spin=False``: drag, inelastic impacts and spin-up only take energy out.
 
@@ -521,9 +522,10 @@ def test_overtaking_grain_meets_the_one_ahead_where_it_is_then():
     np.testing.assert_allclose(res.bed.positions[:, 0], [expect_rear, expect_front], rtol=0, atol=1e-7 * d)
 
 
-def test_two_rate_slow_grain_in_reach_of_a_fast_one():
-    """``substep_rates="two_rate"``: a nearly still grain takes one sub-step a step while no fast grain can
-    reach it within the step, and the fast grain's sub-steps from the step in which it can.
+@pytest.mark.parametrize("rates", ["two_rate", "multi_rate"])
+def test_slow_grain_in_reach_of_a_fast_one(rates):
+    """``substep_rates`` other than shared: a nearly still grain takes one sub-step a step while no fast grain
+    can reach it within the step, and the fast grain's sub-steps from the step in which it can.
 
     Equal masses, no gravity, no drag (straight lines): the velocities after the impact are those of the
     analytic collision (momentum to 1e-12) and the positions those of the shared-rate run, where both grains
@@ -534,13 +536,13 @@ def test_two_rate_slow_grain_in_reach_of_a_fast_one():
     x_rear = 0.03
     x_front = x_rear + d + gap
     runs = {}
-    for rates in ("shared", "two_rate"):
+    for each in ("shared", rates):
         bed = GrainBed.from_arrays([[x_rear, 0.05, 0.05], [x_front, 0.05, 0.05]], [d, d], [False, False], 0.1,
                                    0.1)
         bed.velocities[0] = [w, 0.0, 0.0]
         bed.velocities[1] = [u, 0.0, 0.0]
-        runs[rates] = Patch(bed, drag=False, g=0.0, dt=dt, substep_rates=rates).run(duration=1e-2)
-    res = runs["two_rate"]
+        runs[each] = Patch(bed, drag=False, g=0.0, dt=dt, substep_rates=each).run(duration=1e-2)
+    res = runs[rates]
     e = 0.8 * (1 - 105 / stokes(w - u))
     v_rear, v_front = 0.5 * (u + w) - 0.5 * e * (w - u), 0.5 * (u + w) + 0.5 * e * (w - u)
     assert res.diagnostics["rebound_moving"] == 1 and res.diagnostics["promoted_slow_grains"] == 0
@@ -549,6 +551,33 @@ def test_two_rate_slow_grain_in_reach_of_a_fast_one():
     np.testing.assert_allclose(res.bed.positions, runs["shared"].bed.positions, rtol=0, atol=1e-12)
     # the fast grain needs two sub-steps (c D = 0.25 mm): the slow one took one in the first steps
     assert res.diagnostics["grain_substeps"] < runs["shared"].diagnostics["grain_substeps"]
+
+
+def test_multi_rate_grains_take_the_sub_steps_their_own_travel_needs():
+    """``substep_rates="multi_rate"``: three free grains far apart, 0.9, 0.4 and 0.1 m/s (no gravity, no drag,
+    not skipped as isolated), travel 3.6, 1.6 and 0.4 times ``c D`` (0.25 mm) in a 1 ms step.
+
+    The fastest needs 4 sub-steps, and the others take 2 and 1 (the fewest of 4, 2, 1 that keeps them within
+    ``c D``): 7 grain-sub-steps a step in three rounds, against 12 in 4 shared sub-steps; the positions are
+    the straight lines ``x0 + v t`` (to round-off) in both.
+    """
+    d, dt, n_steps = 0.005, 1e-3, 10
+    speeds = np.array([0.9, 0.4, 0.1])
+    x0 = np.c_[np.full(3, 0.02), [0.02, 0.05, 0.08], np.full(3, 0.05)]
+    runs = {}
+    for rates in ("shared", "multi_rate"):
+        bed = GrainBed.from_arrays(x0, np.full(3, d), np.zeros(3, bool), 0.1, 0.1)
+        bed.velocities[:, 0] = speeds
+        patch = Patch(bed, drag=False, g=0.0, dt=dt, substep_rates=rates)
+        patch.set_skips(isolated_free=False)
+        runs[rates] = patch.run(duration=n_steps * dt)
+    expect = (x0[:, 0] + speeds * n_steps * dt) % 0.1
+    for rates, per_step in (("shared", 12), ("multi_rate", 7)):
+        res = runs[rates]
+        assert res.diagnostics["grain_substeps"] == per_step * n_steps
+        np.testing.assert_allclose(res.bed.positions[:, 0], expect, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(res.bed.velocities[:, 0], speeds)
+    assert runs["multi_rate"].diagnostics["substeps"] == 7 * n_steps      # a round of 4, of 2 and of 1
 
 
 def settle_cloud(n_cloud, duration, moving_contacts="wait", substep_rates="shared", **kw):
@@ -570,14 +599,14 @@ def settle_cloud(n_cloud, duration, moving_contacts="wait", substep_rates="share
 
 
 @pytest.mark.parametrize("moving_contacts, substep_rates", [("wait", "shared"), ("paths", "shared"),
-                                                            ("paths", "two_rate")])
+                                                            ("paths", "two_rate"), ("paths", "multi_rate")])
 def test_cloud_settles_without_overlap_or_loss(moving_contacts, substep_rates):
     settle_cloud(200, 0.4, moving_contacts, substep_rates)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("moving_contacts, substep_rates", [("wait", "shared"), ("paths", "shared"),
-                                                            ("paths", "two_rate")])
+                                                            ("paths", "two_rate"), ("paths", "multi_rate")])
 def test_dense_cloud_of_2000_settles_without_overlap_or_loss(moving_contacts, substep_rates):
     settle_cloud(2000, 1.0, moving_contacts, substep_rates, length=0.2, width=0.1, spacing=1.1)
 
@@ -612,7 +641,7 @@ def landing_cloud(seed=3):
                                 box, box)
 
 
-@pytest.mark.parametrize("substep_rates", ["shared", "two_rate"])
+@pytest.mark.parametrize("substep_rates", ["shared", "two_rate", "multi_rate"])
 def test_isolated_free_grains_at_once_are_an_exact_skip(substep_rates):
     """Grains that nothing can meet within the step take its sub-steps at once: the same run to the last bit."""
     runs = {}
@@ -630,8 +659,10 @@ def test_isolated_free_grains_at_once_are_an_exact_skip(substep_rates):
     np.testing.assert_array_equal(p1.bed.velocities, p0.bed.velocities)
     np.testing.assert_array_equal(p1.bed.state, p0.bed.state)
     np.testing.assert_array_equal(r1.events, r0.events)
+    # (multi_rate: a round that only isolated grains would take is not run, so "substeps" may differ)
+    counted_apart = {"isolated_grain_substeps"} | ({"substeps"} if substep_rates == "multi_rate" else set())
     for name in d0:
-        if not name.startswith("neighbour_queries") and name != "isolated_grain_substeps":
+        if not name.startswith("neighbour_queries") and name not in counted_apart:
             assert d1[name] == d0[name], name
 
 

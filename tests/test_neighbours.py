@@ -75,7 +75,7 @@ def test_moves_within_the_step_widen_the_drift_until_the_lists_give_way():
     assert nbf[F_CELLS] == cells + 1
 
 
-@pytest.mark.parametrize("shields, substep_rates", [(0.2, "shared"), (0.3, "two_rate")])
+@pytest.mark.parametrize("shields, substep_rates", [(0.2, "shared"), (0.3, "two_rate"), (0.3, "multi_rate")])
 def test_a_run_with_neighbour_lists_equals_one_with_cell_queries(shields, substep_rates):
     """The lists are an exact skip: the same grains in the same order, so the same run to the last bit."""
     bed = GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=2)
