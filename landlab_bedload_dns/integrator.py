@@ -681,7 +681,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
             lap(clock, PH_MOVING_CONTACTS)
             p_a = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
             press_moving_contacts(h_s, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt,
-                                  nbl, nbf, cand, moving, nmov, round_of, tier, iso, pair_i, pair_j, pair_n,
+                                  gclass, nbl, nbf, cand, moving, nmov, round_of, tier, iso, pair_i, pair_j, pair_n,
                                   pair_k, pair_lam, counts)
             p_b = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
             fdiag[F_MB_PRESSED] += p_b - p_a

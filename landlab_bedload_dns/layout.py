@@ -30,8 +30,8 @@ N_GCONST = G_SPIN + 3
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,
  C_SUBSTEPS, C_GRAIN_SUBSTEPS, C_BISECTIONS, C_STALLED, C_EVENTS_DROPPED, C_SETTLED, C_SEPARATING,
  C_LOSSES, C_WAITED, C_PRESSED, C_REWOUND, C_CARRIED, C_UNDONE, C_PROMOTED, C_NB_LISTED, C_NB_CELLS,
- C_SEPARATING_IDLE, C_ISOLATED) = range(24)
-N_COUNTS = 24
+ C_SEPARATING_IDLE, C_ISOLATED, C_SEPARATED) = range(25)
+N_COUNTS = 25
 #: transition counts follow the counters: ``counts[N_COUNTS + 5 * from + to]``
 N_COUNTS_ALL = N_COUNTS + 25
 COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stick_moving",
@@ -39,7 +39,8 @@ COUNT_NAMES = ("rebound_stationary", "stick_stationary", "rebound_moving", "stic
                "stalled_substeps", "events_not_logged", "settled", "separating_impacts", "contact_losses",
                "waited_substeps", "pressed_pairs", "rewound_partners",
                "carried_partners", "undone_substeps", "promoted_slow_grains", "neighbour_queries_listed",
-               "neighbour_queries_cells", "separating_idle_partners", "isolated_grain_substeps")
+               "neighbour_queries_cells", "separating_idle_partners", "isolated_grain_substeps",
+               "separated_pairs")
 
 # float diagnostics
 F_MAX_OVERLAP, F_LOST_TIME, F_LOST_X, F_LOST_Y, F_LOST_Z = range(5)

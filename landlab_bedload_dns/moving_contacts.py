@@ -1,4 +1,4 @@
-"""Moving grains that touch (numba): contact impulses between them, the overlap safety net, waiting.
+"""Moving grains that touch (numba): contact impulses between them, overlaps, the safety net, waiting.
 
 The model has no sustained contact force between moving grains; these are the
 ways the kernel keeps them apart (option ``moving_contacts``).
@@ -9,8 +9,8 @@ from .collisions import choose_moving_motion, pair_response, restitution, stokes
 from .contacts import dot, norm, scale, sub, unit, wrap_coordinate
 from .events import find_event
 from .layout import (
-    C_PRESSED, C_REWOUND, C_UNDONE, EV_FLOOR, EV_IMPACT, G_R, OVERLAP_EPS, T_REM, T_STATIC, T_V, TI_STAMP, TI_STATE,
-    TI_TOUCHED, TOUCH_TOL, UNDO_EPS,
+    C_PRESSED, C_REWOUND, C_SEPARATED, C_UNDONE, EV_FLOOR, EV_IMPACT, G_R, OVERLAP_EPS, T_REM, T_STATIC, T_V, TI_STAMP,
+    TI_STATE, TI_TOUCHED, TOUCH_TOL, UNDO_EPS,
 )
 from .motion import allowed_motion, effective_mass, force_on, image_near, is_stationary
 from .neighbours import neighbours
@@ -269,8 +269,32 @@ def drop_moving_contacts(i, t, h, pos, vel, state, contacts, supports, gconst, p
 
 # ------------------------------------------------------------------ contact impulses between touching moving grains
 @njit_uncounted
-def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, nbl, nbf,
-                          cand, moving, nmov, slow_mover, tier, iso, pi, pj, pn, pk, plam, counts):
+def separate_pair(i, j, x, n, overlap, mi, mj, pos, state, contacts, gconst, length, width, levels, z0, head, nxt,
+                  gclass, nbl, nbf):
+    """Move moving grains ``i`` (at ``x``) and ``j`` apart along their normal ``n`` by ``overlap``; returns i's centre.
+
+    Each takes a share of the overlap in inverse proportion to its inertia along ``n``,
+    along the motion its constraints allow (PHYSICS.md §5: constraints re-projected).
+    """
+    pi_ = allowed_motion(i, state[i], x, n, pos, contacts, gconst, length, width)
+    xj = (pos[j, 0], pos[j, 1], pos[j, 2])
+    mn = scale(-1.0, n)
+    pj_ = allowed_motion(j, state[j], xj, mn, pos, contacts, gconst, length, width)
+    wi = dot(pi_, n) / mi
+    wj = dot(pj_, mn) / mj
+    if not wi + wj > 1e-12 * (1.0 / mi + 1.0 / mj):
+        return x
+    s = overlap / (wi + wj)
+    xi_new = (x[0] + s / mi * pi_[0], x[1] + s / mi * pi_[1], x[2] + s / mi * pi_[2])
+    xj_new = (xj[0] + s / mj * pj_[0], xj[1] + s / mj * pj_[1], xj[2] + s / mj * pj_[2])
+    move_to(i, xi_new, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
+    move_to(j, xj_new, pos, length, width, levels, z0, head, nxt, gclass, nbl, nbf)
+    return (pos[i, 0], pos[i, 1], pos[i, 2])
+
+
+@njit_uncounted
+def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, width, levels, z0, head, nxt, gclass, nbl,
+                          nbf, cand, moving, nmov, round_of, tier, iso, pi, pj, pn, pk, plam, counts):
     """Contact impulses between touching moving grains for one sub-step (projected Gauss-Seidel).
 
     Pairs of moving grains that touch and do not approach faster than their
@@ -280,18 +304,23 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
     the motions the grain's constraints allow.  Impacts are left to the events.
     Grains that sit out the sub-step (:func:`idle_in`) are met by the events;
     isolated grains (``iso``, :func:`advance_isolated_grains`) touch none.
+    First, every touching pair that overlaps deeper than the event tolerance
+    (a partner's path ended short of its prediction) is moved apart to touch
+    (:func:`separate_pair`, counted as ``separated_pairs``): counted from
+    zero, every motion of either would be an impact at its very start, and
+    the pair would stand still for good.
     """
     m_pairs = 0
     r_tol = TOUCH_TOL
     for q in range(nmov[0]):
         i = moving[q]
-        if iso[i] or idle_in(i, tier, slow_mover):
+        if iso[i] or idle_in(i, tier, round_of):
             continue
         x, ri, nc = near_grains(i, r_tol, pos, gconst, length, width, levels, z0, head, nxt, nbl, nbf, cand)
         for c in range(nc):
             j = cand[c]
             if (j <= i or is_stationary(state[j]) or m_pairs >= pi.shape[0] or iso[j]
-                    or idle_in(j, tier, slow_mover)):
+                    or idle_in(j, tier, round_of)):
                 continue
             cj = image_near(j, x, pos, length, width)
             d = sub(x, cj)
@@ -304,6 +333,12 @@ def press_moving_contacts(h, pos, vel, state, contacts, gconst, par, length, wid
             vj = (vel[j, 0], vel[j, 1], vel[j, 2])
             mi = effective_mass(i, state[i], x, contacts[i, 0], contacts[i, 1], pos, gconst, par, length, width)
             mj = effective_mass(j, state[j], xj, contacts[j, 0], contacts[j, 1], pos, gconst, par, length, width)
+            overlap = ri + gconst[j, G_R] - dist
+            if overlap > OVERLAP_EPS * min(ri, gconst[j, G_R]):
+                x = separate_pair(i, j, x, n, overlap, mi, mj, pos, state, contacts, gconst, length, width, levels,
+                                  z0, head, nxt, gclass, nbl, nbf)
+                xj = (pos[j, 0], pos[j, 1], pos[j, 2])
+                counts[C_SEPARATED] += 1
             ai = scale(1.0 / mi, allowed_motion(i, state[i], x, force_on(i, x, vi, gconst, par), pos, contacts,
                                                 gconst, length, width))
             aj = scale(1.0 / mj, allowed_motion(j, state[j], xj, force_on(j, xj, vj, gconst, par), pos, contacts,

@@ -205,7 +205,7 @@ class PhysicsOptions:
         beds at tau* = 0.06-0.3 q* is 0.98-1.07x that of two rates (within
         1.8 standard errors), halving the step moves it by 0.2 standard
         errors, and it takes 1.06-1.26x less wall time (docs/validation.md,
-        first section).
+        "Rounds per group of grains").
         ``"two_rate"`` (the default from 2026-12-17): the grains that one
         sub-step of the whole step keeps within ``c D_min / 10`` (from their
         velocity and force at the step's start) and that no fast grain can

@@ -21,7 +21,7 @@ def _script(name):
     return module
 
 
-@pytest.mark.parametrize("name", ["component", "deposit", "scaling", "skips", "time_vs_error"])
+@pytest.mark.parametrize("name", ["component", "deposit", "realtime", "scaling", "skips", "time_vs_error"])
 def test_quick_preset_runs(name, capsys):
     assert main(["bench", "--quick", name]) == 0
     out = capsys.readouterr().out

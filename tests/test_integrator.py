@@ -730,7 +730,9 @@ def test_a_pair_left_overlapping_within_the_safety_net_moves_apart(fixed):
     free grain at rest or a fixed one.  It is slow (0.1 mm/s), so that the pair still overlaps by more
     than 1e-9 at the end of the first step.  (When events counted gaps from zero, its first motion was
     an impact at its very start: it waited against the free grain, or stopped against the fixed one,
-    for good.)"""
+    for good.)  Two moving grains are moved apart at the start of the first sub-step, each by half the
+    overlap along x (equal masses; :func:`.moving_contacts.separate_pair`); against the fixed grain the
+    gap counts from the overlap instead."""
     d, u, duration = 0.005, 1e-4, 0.02
     x0 = np.array([0.05, 0.05, 0.05])
     overlap = 3e-9 * 0.5 * d
@@ -738,5 +740,8 @@ def test_a_pair_left_overlapping_within_the_safety_net_moves_apart(fixed):
     bed.velocities[0] = [0.0, u, 0.0]
     res = Patch(bed, drag=False, g=0.0, dt=1e-3).run(duration=duration)
     assert res.bed.state[0] == FREE
+    shift = 0.0 if fixed else 0.5 * overlap
+    assert res.diagnostics["separated_pairs"] == (0 if fixed else 1)
     np.testing.assert_allclose(res.bed.velocities[0], [0.0, u, 0.0], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(res.bed.positions[0], x0 + [0.0, u * duration, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.bed.positions[0], x0 + [-shift, u * duration, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(res.bed.positions[1, 0], x0[0] + d - overlap + shift, rtol=0, atol=1e-15)
