@@ -36,7 +36,7 @@ import warnings
 import numpy as np
 
 from landlab_bedload_dns import GrainBed, Patch
-from landlab_bedload_dns.options import P_Z0, PhysicsOptions
+from landlab_bedload_dns.options import P_Z0, SUBSTEP_RATES, PhysicsOptions
 from _results import write_rows
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -80,8 +80,9 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="one stage, short windows")
     parser.add_argument("--moving-contacts", default="paths", choices=["paths", "wait"],
                         help="the package's PhysicsOptions.moving_contacts (results: yade_compare_paths.csv)")
-    parser.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=["shared", "two_rate"],
-                        help="the package's PhysicsOptions.substep_rates (two_rate: yade_compare_paths_two_rate.csv)")
+    parser.add_argument("--substep-rates", default=PhysicsOptions.substep_rates, choices=sorted(SUBSTEP_RATES),
+                        help="the package's PhysicsOptions.substep_rates (other than shared, one bed: "
+                             "yade_compare_paths_<rates>.csv)")
     parser.add_argument("--beds", type=int, default=1,
                         help="beds of seeds 1 to N, with means over them (results: yade_compare_beds.csv)")
     args = parser.parse_args(argv)
@@ -115,7 +116,7 @@ def main(argv=None):
         print_means(rows, stages)
     if not args.quick:
         name = "yade_compare" if args.moving_contacts == "wait" else "yade_compare_paths"
-        name += "_two_rate" if args.substep_rates == "two_rate" else ""
+        name += "" if args.substep_rates == "shared" else f"_{args.substep_rates}"
         write_rows(name if args.beds == 1 else "yade_compare_beds", rows)
 
 

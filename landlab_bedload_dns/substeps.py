@@ -158,10 +158,11 @@ def assign_rounds(h, n_sub, moving, nmov, pos, vel, state, gconst, par, d_min, i
     ``b`` needs (:func:`travel_bound`, :func:`rate_for`).  Two grains that
     may meet within the step (a gap within ``1.5 (b_i + b_j) + c D_min``)
     take the larger of their counts, until no such pair differs: grains of
-    different rounds then stand apart for the whole step.  Round ``k`` (``round_rate[k]`` sub-steps, the rounds in
-    falling order) is ``round_of[g]`` of each grain; ``bound`` gets the
-    bounds, ``pair_a``/``pair_b`` the pairs (all grains share one round when
-    they are too many to keep).
+    different rounds then stand apart for the whole step.  Round ``k``
+    (``round_rate[k]`` sub-steps, the rounds in falling order) is
+    ``round_of[g]`` of each grain; ``bound`` gets the bounds,
+    ``pair_a``/``pair_b`` the pairs (all grains share one round when they
+    are too many to keep).
     """
     unit = par[P_SUBSTEP] * d_min
     n_rates = 1
