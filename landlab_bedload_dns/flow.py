@@ -153,9 +153,10 @@ def _surface_update(surface, changed, old_positions, positions, radii, candidate
         j = changed[q]
         again[j] = True
         for k in range(2):
-            x = old_positions[j, 0] if k == 0 else positions[j, 0]
-            y = old_positions[j, 1] if k == 0 else positions[j, 1]
-            cnt = cell_query(levels, z0, head, nxt, x, y, radii[j], -1e300, 1e300, buf)
+            place = old_positions if k == 0 else positions
+            # a grain whose top point j covers has its centre below j's top: the column above is not searched
+            cnt = cell_query(levels, z0, head, nxt, place[j, 0], place[j, 1], radii[j], -1e300,
+                             place[j, 2] + radii[j], buf)
             for c in range(cnt):
                 again[buf[c]] = True
     z_cap = highest_centre(positions, candidates)

@@ -125,7 +125,10 @@ def shelter_neighbourhood(changed, old_pos, pos, gconst, par, length, width, lev
         for k in range(2 if moved else 1):
             place = pos if k == 0 else old_pos
             # the query widens the strip by the largest radius of each size class: r_i is covered
-            n = cell_query_box(levels, z0, head, nxt, place[j, 0] + ext, place[j, 1], ext, rj, -1e300, 1e300, buf)
+            # and in height: j counts for a grain whose lowest point in the flow is below j's top, and only
+            # exposed grains (a top above z_flow) are sheltered (``refresh_forcing``)
+            n = cell_query_box(levels, z0, head, nxt, place[j, 0] + ext, place[j, 1], ext, rj, z_flow,
+                               place[j, 2] + rj, buf)
             for a in range(n):
                 i = buf[a]
                 if not near[i] and _may_shelter(place[j, 0], place[j, 1], place[j, 2], rj, i, pos, gconst, par,

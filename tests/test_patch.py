@@ -145,18 +145,30 @@ def test_small_patch_and_a_grain_reaching_the_floor_give_warnings():
 
 
 def test_incremental_flow_refresh_equals_a_full_one():
-    """Sheltering recomputed only around grains that moved gives what recomputing every grain gives."""
+    """Sheltering recomputed only around grains that moved gives what recomputing every grain gives.
+
+    Refreshes between the patch's own ones, until one of them moved the datum and three did not (the
+    grains around those that changed are found with the datum of the refresh).
+    """
     import copy
 
     bed = GrainBed.deposit(length=0.08, width=0.04, d50=0.005, sigma_phi=0.5, layers=2, seed=3)
-    patch = Patch(bed, shields=0.06, turbulence="synthetic", seed=2)
-    patch.run(duration=0.055)                          # ends between two refreshes: grains moved since
-    full = copy.deepcopy(patch)
-    full._refresh_positions = None                     # no record of the last refresh: everything is recomputed
-    queued = patch._update_flow()
-    assert full._update_flow() == queued
-    np.testing.assert_array_equal(patch._gconst, full._gconst)
-    np.testing.assert_array_equal(patch._dirty, full._dirty)
+    patch = Patch(bed, shields=0.1, turbulence="synthetic", seed=2)
+    patch.run(duration=0.05)
+    seen = {True: 0, False: 0}
+    for _ in range(60):
+        patch.run(duration=0.005)                      # ends between two refreshes: grains moved since
+        full = copy.deepcopy(patch)
+        full._refresh_positions = None                 # no record of the last refresh: everything is recomputed
+        datum = patch.datum
+        queued = patch._update_flow()
+        assert full._update_flow() == queued
+        np.testing.assert_array_equal(patch._gconst, full._gconst)
+        np.testing.assert_array_equal(patch._dirty, full._dirty)
+        seen[patch.datum != datum] += 1
+        if seen[True] >= 1 and seen[False] >= 3:
+            break
+    assert seen[True] >= 1 and seen[False] >= 3, seen
 
 
 def test_sheltering_refresh_sees_where_a_sheltering_grain_was():
