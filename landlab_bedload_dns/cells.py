@@ -149,9 +149,10 @@ def cell_query_box(levels, z0, head, nxt, x, y, half_x, half_y, zlo, zhi, out):
 def cell_query_upstream(levels, z0, head, nxt, x, y, reach, half_y, zlo, zhi, out):
     """Grains whose centre may lie upstream of ``x`` by at most ``reach`` of their own diameter.
 
-    In class ``l`` (largest radius ``r_l``) the strip runs from
-    ``x - 2 reach r_l`` to ``x``, ``half_y`` about ``y``; every edge widens
-    by ``r_l`` as in :func:`cell_query`.  Each class's strip is only as long
+    In class ``l`` (largest radius ``r_l``) the strip of centres runs from
+    ``x - 2 reach r_l`` to ``x`` (both ends widened by ``0.01 r_l`` against
+    rounding), ``half_y`` about ``y``; its y and z edges widen by ``r_l`` as
+    in :func:`cell_query`.  Each class's strip is only as long
     as its largest grain reaches, so a query for the sheltering of a grain
     sweeps the small grains' fine cells over a short strip.  The grains come
     in the order :func:`cell_query_box` would list them.
@@ -160,8 +161,8 @@ def cell_query_upstream(levels, z0, head, nxt, x, y, reach, half_y, zlo, zhi, ou
     for lev in range(levels.shape[0]):
         rmax = levels[lev, _RMAX]
         ey = half_y + rmax
-        count = _query_level(levels, lev, z0, head, nxt, x - 2.0 * reach * rmax - rmax, x + rmax, y - ey, y + ey,
-                             zlo - rmax, zhi + rmax, out, count)
+        count = _query_level(levels, lev, z0, head, nxt, x - (2.0 * reach + 0.01) * rmax, x + 0.01 * rmax, y - ey,
+                             y + ey, zlo - rmax, zhi + rmax, out, count)
     return count
 
 

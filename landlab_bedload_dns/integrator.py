@@ -68,7 +68,7 @@ from .motion import (
 from .moving_contacts import (
     drop_moving_contacts, path_is_clear, press_moving_contacts, put_back, stand_still, undo_overlaps,
 )
-from .neighbours import build_lists, F_CELLS, F_LISTED, neighbours, new_lists
+from .neighbours import build_lists, F_CELLS, F_LISTED, neighbours, new_lists, reset_lists
 from .options import (
     P_AMP, P_FB_DZ, P_FB_FLOOR, P_FB_MIN_SPEED, P_FB_TIME, P_FC_EPOCH, P_FEEDBACK, P_FLOW_KIND, P_GX, P_ISOLATED,
     P_MAX_SUBSTEPS, P_MU_IMPACT, P_NEIGHBOUR_LISTS, P_PATHS, P_RATES, P_RETEST_ALL, P_RHO, P_RHO_S, P_SHELTER,
@@ -81,7 +81,7 @@ from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 from .substeps import (
     advance_isolated_grains, assign_rounds, idle_in, mark_slow_movers, order_downstream_first, substep_count,
 )
-from .unmanaged import borrowed, hold, njit_uncounted
+from .unmanaged import borrowed, njit_uncounted
 
 _MAX_EVENTS = 16
 _MAX_ROUNDS = 64      # rounds of a step (multi_rate: n_sub halved down to 1)
@@ -452,11 +452,10 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
 
 # ------------------------------------------------------------------ the step
 @njit(cache=True)
-def end_run(owned, par, nbf, counts, clock):
-    """What :func:`run_steps` does on every way out: keep its work arrays to the end, switch the force cache off,
-    count the neighbour queries, end the phase running (:mod:`.costs`)."""
+def end_run(par, nbf, counts, clock):
+    """What :func:`run_steps` does on every way out: switch the force cache off, count the neighbour queries,
+    end the phase running (:mod:`.costs`)."""
     lap(clock, -1)
-    hold(owned)
     counts[C_NB_LISTED] += int(nbf[F_LISTED])
     counts[C_NB_CELLS] += int(nbf[F_CELLS])
     par[P_FC_EPOCH] = -par[P_FC_EPOCH]
@@ -478,9 +477,65 @@ def _px(moving, nmov, vel, gconst, iso, skip_isolated):
 
 
 @njit(cache=True)
+def new_work(n, par):
+    """The work arrays of :func:`run_steps` for ``n`` grains and the options ``par`` (paths, ``max_substeps``).
+
+    Examples
+    --------
+    >>> from landlab_bedload_dns.options import N_PARAMS, P_MAX_SUBSTEPS
+    >>> par = np.zeros(N_PARAMS); par[P_MAX_SUBSTEPS] = 8
+    >>> work = new_work(10, par)
+    >>> len(work), work[2][6].shape
+    (7, (8, 3))
+    """
+    max_pairs = 8 * n
+    # the paths of a sub-step: a row per grain (its present stretch), then the
+    # earlier stretches, then the count of those
+    n_earlier = 4 * n if par[P_PATHS] > 0.0 else 0
+    own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
+             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.empty(3, dtype=np.int64),
+             np.empty(2 * n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(n, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(n, dtype=np.int64),
+             np.empty(_MAX_ROUNDS, dtype=np.int64))
+    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.empty(n), np.empty(n))
+    own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
+             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
+             np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
+    own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+    own_b = (np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_))
+    own_nb = new_lists(n, _NB_ENTRIES * n, True)
+    # the fluid's loss to the moving grains (:mod:`.feedback`): this step's drag by bin, the stress profile
+    own_fb = (np.empty(FB_BINS), np.empty(FB_BINS), np.empty(FB_BINS + 1))
+    return own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb
+
+
+@njit_uncounted
+def reset_work(work, n, par):
+    """Clear what :func:`run_steps` reads before it writes, as a call starts (the rest it writes first)."""
+    own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work
+    own_i[7][:] = 0             # qinfo
+    own_i[9][:] = -1            # step_of
+    own_i[12][:] = 0            # n_exposed
+    own_i[13][:] = 0            # round_of
+    own_f[2][:] = 0.0           # shift
+    # a row per grain, cleared; the rows of earlier stretches are written before they are read
+    # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
+    own_2[3][:n] = 0.0
+    own_2i[0][:n] = -1
+    own_2i[0][-1] = -1
+    for b in own_b:
+        b[:] = False
+    own_fb[0][:] = 0.0
+    own_fb[1][:] = 1.0
+    own_fb[2][:] = 0.0
+    reset_lists(own_nb[0], own_nb[1], n, par[P_NEIGHBOUR_LISTS] > 0.0)
+
+
+@njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
-              series, fraction, drag, d_min, r_max, clock):
+              series, fraction, drag, d_min, r_max, work, clock):
     """Advance the patch ``n_steps`` steps of ``dt``, from step ``step0`` of its life.
 
     Step ``k`` of the patch starts at ``t = k dt`` exactly (a product, not a
@@ -501,7 +556,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
     (read only when the amplitude ``par[P_AMP]`` is not zero).
 
-    ``clock`` times the phases of the steps when profiling is on (:mod:`.costs`).
+    ``work``: the work arrays, from :func:`new_work` for these grains and ``par``
+    (kept over the calls of a run: made anew for each call of ten steps they
+    cost 0.8 ms of the call's time on 6234 grains).  ``clock`` times the phases
+    of the steps when profiling is on (:mod:`.costs`).
 
     Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
     velocity became non-finite) or TOO_MANY_SUBSTEPS.
@@ -520,31 +578,10 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     # a new epoch of the force cache (par and gconst may have changed since the last call)
     par[P_FC_EPOCH] = abs(par[P_FC_EPOCH]) + 1.0
     n = pos.shape[0]
-    max_pairs = 8 * n
-    # the paths of this sub-step: a row per grain (its present stretch), then the
-    # earlier stretches, then the count of those
     paths = par[P_PATHS] > 0.0
-    n_earlier = 4 * n if paths else 0
-    # work arrays, held to the end (``hold``) and used through borrowed views
-    own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-             np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
-             np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(3, dtype=np.int64),
-             np.empty(2 * n, dtype=np.int64), np.full(n, -1, dtype=np.int64), np.empty(n, dtype=np.int64),
-             np.empty(n, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(n, dtype=np.int64),
-             np.empty(_MAX_ROUNDS, dtype=np.int64))
-    own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.zeros(n), np.empty(n))
-    own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
-             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
-             np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
-    own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
-    # a row per grain, cleared; the rows of earlier stretches are written before they are read
-    # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
-    own_2[3][:n] = 0.0
-    own_2i[0][:n] = -1
-    own_2i[0][-1] = -1
-    own_b = (np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_))
-    # the fluid's loss to the moving grains (:mod:`.feedback`): this step's drag by bin, the stress profile
-    own_fb = (np.zeros(FB_BINS), np.ones(FB_BINS), np.zeros(FB_BINS + 1))
+    # the caller's work arrays (:func:`new_work`), cleared where a call starts from cleared ones
+    reset_work(work, n, par)
+    own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work
     step_drag, phi, deficit = borrowed(own_fb[0]), borrowed(own_fb[1]), borrowed(own_fb[2])
     fed_back = par[P_FEEDBACK] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     tau_bed = par[P_RHO] * par[P_USTAR] ** 2
@@ -566,7 +603,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     traj_i, start_i = borrowed(own_2i[0]), borrowed(own_2i[1])
     slow, listed, iso = borrowed(own_b[0]), borrowed(own_b[1]), borrowed(own_b[2])
     # the moving grains' neighbour lists, made anew each step (:mod:`.neighbours`)
-    own_nb = new_lists(n, _NB_ENTRIES * n, par[P_NEIGHBOUR_LISTS] > 0.0)
     nbl, nbf = borrowed(own_nb[0]), borrowed(own_nb[1])
     n_work = 0
     stamp = 0 if paths else -1
@@ -621,7 +657,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
+            end_run(par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
         # the fastest travels in the step (the query's offset and the others' drift share it) and
@@ -735,7 +771,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo, clock, dirty, dirty_list, ndirty, shift, round_of)
                 if code != OK:
-                    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
+                    end_run(par, nbf, counts, clock)
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
             p_d = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
@@ -795,5 +831,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         fdiag[F_MB_NET] += _px(moving, nmov, vel, gconst, iso, False) - p_step
         if fed_back:
             relax(drag, step_drag, fb_weight)
-    end_run((own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb), par, nbf, counts, clock)
+    end_run(par, nbf, counts, clock)
     return OK, n_steps, -1

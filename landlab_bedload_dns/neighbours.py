@@ -63,16 +63,23 @@ _F_POS = 6
 
 @njit_counted
 def new_lists(n, capacity, on):
-    """``(nbl, nbf)`` for ``n`` grains with room for ``capacity`` list entries in all.
+    """``(nbl, nbf)`` for ``n`` grains with room for ``capacity`` list entries in all, none made yet.
 
     ``on`` False: every query is a cell query (the lists are never made).
     """
     nbl = np.empty(3 * n + capacity, dtype=np.int64)
+    nbf = np.empty(_F_POS + 3 * n)
+    reset_lists(nbl, nbf, n, on)
+    return nbl, nbf
+
+
+@njit_uncounted
+def reset_lists(nbl, nbf, n, on):
+    """Forget the lists of ``nbl``, ``nbf`` (:func:`new_lists`, ``on`` as there)."""
     nbl[2 * n:3 * n] = -1
-    nbf = np.zeros(_F_POS + 3 * n)
+    nbf[:] = 0.0
     nbf[F_STEP] = -1.0
     nbf[F_ON] = 1.0 if on else 0.0
-    return nbl, nbf
 
 
 @njit_uncounted

@@ -498,6 +498,7 @@ class Patch:
         if profile:
             costs.start(clock)
         wall_start = time.perf_counter()
+        work = kern.new_work(self.bed.n_grains, self._par)     # the kernel's work arrays, for every call of the run
         kernel_s = kernel_cycles = flow_s = 0.0
         done = 0
         while done < total:
@@ -518,7 +519,8 @@ class Patch:
                 self.bed.supports, self._gconst, self._par, self._fluct, self.bed.length, self.bed.width,
                 self._cells.levels, self._cells.z0, self._cells.head, self._cells.next, self._cells.grain_class,
                 self._moving, self._slot, self._nmov, self._dirty, self._dirty_list, self._ndirty, counts, fdiag,
-                events, nev, series[done:done + k], self._fraction, self._drag, self._d_min, self._r_max, clock)
+                events, nev, series[done:done + k], self._fraction, self._drag, self._d_min, self._r_max, work,
+                clock)
             kernel_cycles += costs.now() - c0
             kernel_s += time.perf_counter() - t0
             self._steps += steps
