@@ -93,14 +93,31 @@ def velocity_ratio(s, phi, deficit, dz, z0):
     Below ``z0``, where the log law is zero, the ratio just above it; above
     the last bin the deficit stays that of its top.  1 exactly without drag.
     """
+    log_u0, b, log_in_bin = ratio_terms(s, dz, z0)
+    return ratio_from_terms(log_u0, b, log_in_bin, phi, deficit)
+
+
+@njit(cache=True)
+def ratio_terms(s, dz, z0):
+    """What :func:`velocity_ratio` at height ``s`` takes from the height alone: ``(ln(s / z0), bin, ln(s / edge))``.
+
+    The bin is ``FB_BINS`` above the last bin; ``s`` is taken at least ``e z0``.
+    A resting grain keeps them from step to step (:func:`.forcing.update_factors`).
+    """
     s_eval = max(s, math.e * z0)          # the grain's centre may sit below the flow its top meets
     log_u0 = math.log(s_eval / z0)
-    top = FB_BINS * dz
-    if s_eval >= top:
-        return 1.0 - deficit[FB_BINS] / log_u0
+    if s_eval >= FB_BINS * dz:
+        return log_u0, FB_BINS, 0.0
     b = int(s_eval / dz)
-    lo = _edge(b, dz, z0)
-    d = deficit[b] + ((1.0 - phi[b]) * math.log(s_eval / lo) if phi[b] != 1.0 else 0.0)
+    return log_u0, b, math.log(s_eval / _edge(b, dz, z0))
+
+
+@njit(cache=True)
+def ratio_from_terms(log_u0, b, log_in_bin, phi, deficit):
+    """:func:`velocity_ratio` from its :func:`ratio_terms` and the profile of this step."""
+    if b == FB_BINS:
+        return 1.0 - deficit[FB_BINS] / log_u0
+    d = deficit[b] + ((1.0 - phi[b]) * log_in_bin if phi[b] != 1.0 else 0.0)
     return 1.0 - d / log_u0
 
 

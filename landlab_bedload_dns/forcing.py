@@ -8,9 +8,11 @@ from numba import njit
 from .bookkeeping import mark_dirty
 from .cells import cell_query_box
 from .contacts import min_image
-from .feedback import velocity_ratio
+from .feedback import ratio_from_terms, ratio_terms
 from .flow import FLOW_LOG_LAW, highest_centre, SHELTER_TERMS, shelter_terms
-from .layout import G_DFACTOR, G_EXPOSED, G_F_HI, G_F_LO, G_FACTOR, G_NSHEL, G_R, G_SHEL, G_SX, G_SY, G_SZ
+from .layout import (
+    G_DFACTOR, G_EXPOSED, G_F_HI, G_F_LO, G_FACTOR, G_NSHEL, G_R, G_SHEL, G_SX, G_SY, G_SZ, G_VR_KEY, G_VR_TERMS,
+)
 from .motion import is_stationary
 from .options import (
     P_AMP, P_DECAY, P_ETA_S, P_FB_DZ, P_FL_DT, P_FL_ORIGIN, P_FL_T0, P_FLOW_KIND, P_FLUID_ACC, P_INV_UC, P_REACH, P_S0,
@@ -78,7 +80,8 @@ def update_factors(t, exposed, n_exposed, pos, state, gconst, par, fluct, dirty,
             df = (turbulence_at(tau + dt, fluct, par) - f) / dt
         gconst[i, G_FACTOR] = 1.0 + amp * f
         if fed_back:
-            gconst[i, G_FACTOR] *= velocity_ratio(pos[i, 2] - par[P_ZD], phi, deficit, par[P_FB_DZ], par[P_Z0])
+            gconst[i, G_FACTOR] *= _velocity_ratio_kept(i, pos[i, 2] - par[P_ZD], phi, deficit, par[P_FB_DZ],
+                                                        par[P_Z0], gconst)
         if accelerating:
             gconst[i, G_DFACTOR] = amp * df
         if state[i] != REST:
@@ -87,6 +90,17 @@ def update_factors(t, exposed, n_exposed, pos, state, gconst, par, fluct, dirty,
             forget_tested_range(i, gconst)   # two changing parameters: no range to trust
         if not (gconst[i, G_F_LO] <= gconst[i, G_FACTOR] <= gconst[i, G_F_HI]):
             mark_dirty(i, dirty, dirty_list, ndirty)
+
+
+@njit_uncounted
+def _velocity_ratio_kept(i, s, phi, deficit, dz, z0, gconst):
+    """:func:`.feedback.velocity_ratio` of grain ``i``, whose terms from its height are kept in ``gconst``."""
+    if not (gconst[i, G_VR_KEY] == s and gconst[i, G_VR_KEY + 1] == dz and gconst[i, G_VR_KEY + 2] == z0):
+        gconst[i, G_VR_KEY], gconst[i, G_VR_KEY + 1], gconst[i, G_VR_KEY + 2] = s, dz, z0
+        log_u0, b, log_in_bin = ratio_terms(s, dz, z0)
+        gconst[i, G_VR_TERMS], gconst[i, G_VR_TERMS + 1], gconst[i, G_VR_TERMS + 2] = log_u0, b, log_in_bin
+    return ratio_from_terms(gconst[i, G_VR_TERMS], int(gconst[i, G_VR_TERMS + 1]), gconst[i, G_VR_TERMS + 2], phi,
+                            deficit)
 
 
 @njit(cache=True)

@@ -24,7 +24,12 @@ G_FC_F = G_FC_KEY + FC_KEYS
 # the spin (rad/s) a free grain flies with (track_spin): set when it leaves its supports, read when it gains
 # them; a rolling grain's spin follows from its velocity (:func:`rolling_spin`)
 G_SPIN = G_FC_F + 3
-N_GCONST = G_SPIN + 3
+# what the flow's loss to the moving grains does at the grain's height (fluid_feedback): the height above
+# the datum, bin height and z0 the terms were worked out for, then :func:`.feedback.ratio_terms` (a resting
+# grain keeps them from step to step)
+G_VR_KEY = G_SPIN + 3
+G_VR_TERMS = G_VR_KEY + 3
+N_GCONST = G_VR_TERMS + 3
 
 # diagnostic counters: entries of ``counts``
 (C_REBOUND_STATIONARY, C_STICK_STATIONARY, C_REBOUND_MOVING, C_STICK_MOVING, C_FLOOR, C_RETESTS,

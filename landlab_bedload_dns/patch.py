@@ -324,6 +324,7 @@ class Patch:
         g[:, layout.G_F_LO] = np.inf
         g[:, layout.G_F_HI] = -np.inf
         g[:, [layout.G_SX, layout.G_SY, layout.G_SZ]] = np.nan     # sheltering not computed yet
+        g[:, layout.G_VR_KEY] = np.nan                              # nor the flow's loss at the grain's height
         self._gconst = g
         moving = ~np.isin(bed.state, (REST, FIXED))
         z = bed.positions[:, 2]

@@ -8,7 +8,7 @@ from scipy.integrate import quad
 
 from landlab_bedload_dns import GrainBed, Patch
 from landlab_bedload_dns.feedback import FB_BINS, stress_profile, velocity_ratio
-from landlab_bedload_dns.layout import G_F_HI, G_F_LO
+from landlab_bedload_dns.layout import G_F_HI, G_F_LO, G_VR_KEY, G_VR_TERMS, N_GCONST
 
 TAU = 1.3          # Pa
 DZ = 5e-4          # m: bins of D50 / 10 for D50 = 5 mm
@@ -97,9 +97,11 @@ def test_feedback_changes_nothing_while_nothing_moves():
     assert runs[0][2] == runs[1][2] == 0
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     # every per-grain constant but the factors a resting grain is known to withstand: with the feedback the
-    # factor of steady flow can move, so the REST test works out the whole range, without it only the factor 1
+    # factor of steady flow can move, so the REST test works out the whole range, without it only the factor 1;
+    # and but the terms of the velocity ratio the feedback keeps for each grain
     kept = np.ones(runs[0][1].shape[1], dtype=bool)
     kept[[G_F_LO, G_F_HI]] = False
+    kept[G_VR_KEY:G_VR_TERMS + 3] = False
     np.testing.assert_array_equal(runs[0][1][:, kept], runs[1][1][:, kept])
 
 
@@ -173,3 +175,23 @@ def test_momentum_budget_closes_and_a_lone_free_grain_keeps_all_the_drag():
     dense = Patch(bed, shields=0.3, turbulence="synthetic", seed=3).run(duration=0.05, spinup=0.05).momentum_budget
     assert sum(dense[k] for k in phases) == pytest.approx(dense["net"], abs=1e-9)
     assert dense["impacts_on_stationary"] < 0.0
+
+
+def test_kept_velocity_ratio_is_the_ratio_to_the_last_bit():
+    """A grain's kept terms give :func:`velocity_ratio` exactly, as they are made, reused, and made again for a new
+    height, bin height or z0 (every bin, below z0 and above the last bin)."""
+    from landlab_bedload_dns.forcing import _velocity_ratio_kept
+
+    rng = np.random.default_rng(4)
+    drag = rng.uniform(0.0, 0.01, FB_BINS)
+    drag[::7] = 0.0                                 # bins where phi is 1
+    phi, deficit = np.empty(FB_BINS), np.empty(FB_BINS + 1)
+    gconst = np.full((1, N_GCONST), np.nan)
+    for dz, z0 in ((1e-3, 1e-4), (5e-4, 1e-4), (5e-4, 2e-4)):
+        stress_profile(drag, 1.0, dz, z0, phi, deficit)
+        for s in np.r_[-1e-3, 0.0, 1e-4, rng.uniform(0.0, FB_BINS * dz, 50), FB_BINS * dz, 2 * FB_BINS * dz]:
+            want = velocity_ratio(s, phi, deficit, dz, z0)
+            for _ in range(2):                      # made, then read back
+                assert _velocity_ratio_kept(0, s, phi, deficit, dz, z0, gconst) == want
+            assert gconst[0, G_VR_KEY] == s
+        assert np.isfinite(gconst[0, G_VR_TERMS:G_VR_TERMS + 3]).all()
