@@ -142,9 +142,9 @@ def _surface_update(surface, changed, old_positions, positions, radii, candidate
 
     ``surface`` held the mask for the same candidate rule at ``old_positions``.
     A grain covers another's top point only within its own radius,
-    horizontally, so only the grains under a changed grain's old or new place
-    (and the changed grains) are tested again; the result is the full
-    kernel's, bit for bit.
+    horizontally, and below its own top, so only the grains with their top
+    point so under a changed grain's old or new place (and the changed
+    grains) are tested again; the result is the full kernel's, bit for bit.
     """
     n = positions.shape[0]
     buf = np.empty(n, dtype=np.int64)
@@ -152,13 +152,20 @@ def _surface_update(surface, changed, old_positions, positions, radii, candidate
     for q in range(changed.shape[0]):
         j = changed[q]
         again[j] = True
+        rj = radii[j]
         for k in range(2):
             place = old_positions if k == 0 else positions
+            z_top = place[j, 2] + rj
             # a grain whose top point j covers has its centre below j's top: the column above is not searched
-            cnt = cell_query(levels, z0, head, nxt, place[j, 0], place[j, 1], radii[j], -1e300,
-                             place[j, 2] + radii[j], buf)
+            cnt = cell_query(levels, z0, head, nxt, place[j, 0], place[j, 1], rj, -1e300, z_top, buf)
             for c in range(cnt):
-                again[buf[c]] = True
+                i = buf[c]
+                if again[i] or positions[i, 2] + radii[i] >= z_top:
+                    continue
+                dx = min_image(positions[i, 0] - place[j, 0], length)
+                dy = min_image(positions[i, 1] - place[j, 1], width)
+                if dx * dx + dy * dy < rj * rj:
+                    again[i] = True
     z_cap = highest_centre(positions, candidates)
     for i in range(n):
         if again[i]:
