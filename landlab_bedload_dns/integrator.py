@@ -535,7 +535,7 @@ def reset_work(work, n, par):
 @njit(cache=True)
 def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, par, fluct, length, width, levels,
               z0, head, nxt, gclass, moving, slot, nmov, dirty, dirty_list, ndirty, counts, fdiag, events, nev,
-              series, fraction, drag, d_min, r_max, work, clock):
+              series, fraction, drag, d_min, r_max, work_arrays, clock):
     """Advance the patch ``n_steps`` steps of ``dt``, from step ``step0`` of its life.
 
     Step ``k`` of the patch starts at ``t = k dt`` exactly (a product, not a
@@ -556,7 +556,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     ``fluct`` is the turbulence record on the grid ``par[P_FL_T0] + k par[P_FL_DT]``
     (read only when the amplitude ``par[P_AMP]`` is not zero).
 
-    ``work``: the work arrays, from :func:`new_work` for these grains and ``par``
+    ``work_arrays``: from :func:`new_work` for these grains and ``par``
     (kept over the calls of a run: made anew for each call of ten steps they
     cost 0.8 ms of the call's time on 6234 grains).  ``clock`` times the phases
     of the steps when profiling is on (:mod:`.costs`).
@@ -580,8 +580,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     n = pos.shape[0]
     paths = par[P_PATHS] > 0.0
     # the caller's work arrays (:func:`new_work`), cleared where a call starts from cleared ones
-    reset_work(work, n, par)
-    own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work
+    reset_work(work_arrays, n, par)
+    own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work_arrays
     step_drag, phi, deficit = borrowed(own_fb[0]), borrowed(own_fb[1]), borrowed(own_fb[2])
     fed_back = par[P_FEEDBACK] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     tau_bed = par[P_RHO] * par[P_USTAR] ** 2
