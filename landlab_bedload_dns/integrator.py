@@ -81,7 +81,7 @@ from .states import FIXED, FREE, MAX_SUPPORTS, REST, ROLL1, ROLL2
 from .substeps import (
     advance_isolated_grains, assign_rounds, idle_in, mark_slow_movers, order_downstream_first, substep_count,
 )
-from .unmanaged import borrowed, njit_uncounted
+from .unmanaged import borrowed, hold, njit_uncounted
 
 _MAX_EVENTS = 16
 _MAX_ROUNDS = 64      # rounds of a step (multi_rate: n_sub halved down to 1)
@@ -92,6 +92,7 @@ _NB_SKIN_STEPS = 1.5
 _NB_SKIN_SUBSTEPS = 3.0
 _VISIBLE_SPEED = 0.1   # in u*: grains faster downstream count for the "visible" grain velocity
 _SHELTER_MOVE = 0.05   # in D: a moving grain recomputes its sheltering once it moved this far
+_FRESH_GRID_MOVING = 150    # moving grains at a call's start from which its 2-D work arrays are made anew
 
 
 # ------------------------------------------------------------------ one grain, one sub-step
@@ -489,9 +490,6 @@ def new_work(n, par):
     (7, (8, 3))
     """
     max_pairs = 8 * n
-    # the paths of a sub-step: a row per grain (its present stretch), then the
-    # earlier stretches, then the count of those
-    n_earlier = 4 * n if par[P_PATHS] > 0.0 else 0
     own_i = (np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(max_pairs, dtype=np.int64), np.empty(max_pairs, dtype=np.int64),
              np.empty(MAX_SUPPORTS, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.empty(3, dtype=np.int64),
@@ -499,10 +497,7 @@ def new_work(n, par):
              np.empty(n, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty(n, dtype=np.int64),
              np.empty(_MAX_ROUNDS, dtype=np.int64))
     own_f = (np.empty(max_pairs), np.empty(MAX_SUPPORTS), np.empty(n), np.empty(n))
-    own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
-             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
-             np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
-    own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+    own_2, own_2i = new_grid_arrays(n, par)
     own_b = (np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_))
     own_nb = new_lists(n, _NB_ENTRIES * n, True)
     # the fluid's loss to the moving grains (:mod:`.feedback`): this step's drag by bin, the stress profile
@@ -510,20 +505,30 @@ def new_work(n, par):
     return own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb
 
 
+@njit(cache=True)
+def new_grid_arrays(n, par):
+    """The two-dimensional work arrays of :func:`run_steps` (:func:`new_work`): pairs, paths, starts."""
+    max_pairs = 8 * n
+    # the paths of a sub-step: a row per grain (its present stretch), then the
+    # earlier stretches, then the count of those
+    n_earlier = 4 * n if par[P_PATHS] > 0.0 else 0
+    own_2 = (np.empty((max_pairs, 3)), np.empty((max_pairs, 4)), np.empty((MAX_SUPPORTS, 3)),
+             np.empty((n + n_earlier + 1, N_TRAJ)), np.empty((n, 6)), np.empty((n, 3)),
+             np.empty((int(par[P_MAX_SUBSTEPS]), 3)))
+    own_2i = (np.empty((n + n_earlier + 1, N_TRAJ_I), dtype=np.int64), np.empty((n, 3), dtype=np.int64))
+    return own_2, own_2i
+
+
 @njit_uncounted
 def reset_work(work, n, par):
-    """Clear what :func:`run_steps` reads before it writes, as a call starts (the rest it writes first)."""
-    own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work
+    """Clear what :func:`run_steps` reads before it writes, as a call starts (the rest it writes first; the
+    paths it clears itself)."""
+    own_i, own_f, _, _, own_b, own_nb, own_fb = work
     own_i[7][:] = 0             # qinfo
     own_i[9][:] = -1            # step_of
     own_i[12][:] = 0            # n_exposed
     own_i[13][:] = 0            # round_of
     own_f[2][:] = 0.0           # shift
-    # a row per grain, cleared; the rows of earlier stretches are written before they are read
-    # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
-    own_2[3][:n] = 0.0
-    own_2i[0][:n] = -1
-    own_2i[0][-1] = -1
     for b in own_b:
         b[:] = False
     own_fb[0][:] = 0.0
@@ -558,7 +563,8 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
 
     ``work_arrays``: from :func:`new_work` for these grains and ``par``
     (kept over the calls of a run: made anew for each call of ten steps they
-    cost 0.8 ms of the call's time on 6234 grains).  ``clock`` times the phases
+    cost 0.8 ms of the call's time on 6234 grains; the two-dimensional ones are
+    made anew where :data:`_FRESH_GRID_MOVING` grains or more move).  ``clock`` times the phases
     of the steps when profiling is on (:mod:`.costs`).
 
     Returns ``(code, steps_done, grain)``: OK, LOST (grain's position or
@@ -582,6 +588,15 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
     # the caller's work arrays (:func:`new_work`), cleared where a call starts from cleared ones
     reset_work(work_arrays, n, par)
     own_i, own_f, own_2, own_2i, own_b, own_nb, own_fb = work_arrays
+    if nmov[0] >= _FRESH_GRID_MOVING:
+        # the loops over many moving grains run faster on two-dimensional arrays made for the call than
+        # on kept ones (why is not known); making them costs 0.6 ms a call on 6234 grains
+        own_2, own_2i = new_grid_arrays(n, par)
+    # a row per grain, cleared; the rows of earlier stretches are written before they are read
+    # (start_path), so they are not (clearing them all cost 2 % of a run at tau* = 0.1)
+    own_2[3][:n] = 0.0
+    own_2i[0][:n] = -1
+    own_2i[0][-1] = -1
     step_drag, phi, deficit = borrowed(own_fb[0]), borrowed(own_fb[1]), borrowed(own_fb[2])
     fed_back = par[P_FEEDBACK] > 0.0 and par[P_FLOW_KIND] == FLOW_LOG_LAW
     tau_bed = par[P_RHO] * par[P_USTAR] ** 2
@@ -657,6 +672,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
+            hold((own_2, own_2i))
             end_run(par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
@@ -771,6 +787,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo, clock, dirty, dirty_list, ndirty, shift, round_of)
                 if code != OK:
+                    hold((own_2, own_2i))
                     end_run(par, nbf, counts, clock)
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
@@ -831,5 +848,6 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         fdiag[F_MB_NET] += _px(moving, nmov, vel, gconst, iso, False) - p_step
         if fed_back:
             relax(drag, step_drag, fb_weight)
+    hold((own_2, own_2i))
     end_run(par, nbf, counts, clock)
     return OK, n_steps, -1
