@@ -453,10 +453,11 @@ def resolve_impact(i, m, st, x, v, ca, cb, m0, t, t_left, h, pos, vel, state, co
 
 # ------------------------------------------------------------------ the step
 @njit(cache=True)
-def end_run(par, nbf, counts, clock):
-    """What :func:`run_steps` does on every way out: switch the force cache off, count the neighbour queries,
-    end the phase running (:mod:`.costs`)."""
+def end_run(owned, par, nbf, counts, clock):
+    """What :func:`run_steps` does on every way out: keep the work arrays it made (``owned``) to the end, switch
+    the force cache off, count the neighbour queries, end the phase running (:mod:`.costs`)."""
     lap(clock, -1)
+    hold(owned)
     counts[C_NB_LISTED] += int(nbf[F_LISTED])
     counts[C_NB_CELLS] += int(nbf[F_CELLS])
     par[P_FC_EPOCH] = -par[P_FC_EPOCH]
@@ -672,8 +673,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                 step_x[i, a] = pos[i, a]
         n_sub = substep_count(dt, moving, nmov, pos, vel, gconst, par, d_min)
         if n_sub > par[P_MAX_SUBSTEPS]:
-            hold((own_2, own_2i))
-            end_run(par, nbf, counts, clock)
+            end_run((own_2, own_2i), par, nbf, counts, clock)
             return TOO_MANY_SUBSTEPS, step, n_sub
         # the lists hold the grains within the skin of each moving grain's surface: 1.5 times what
         # the fastest travels in the step (the query's offset and the others' drift share it) and
@@ -787,8 +787,7 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
                                      counts, fdiag, events, nev, ids, centres, rsum, margin, traj, traj_i, stamp,
                                      queue, qinfo, clock, dirty, dirty_list, ndirty, shift, round_of)
                 if code != OK:
-                    hold((own_2, own_2i))
-                    end_run(par, nbf, counts, clock)
+                    end_run((own_2, own_2i), par, nbf, counts, clock)
                     return code, step, i
             lap(clock, PH_OVERLAP_UNDO)
             p_d = _px(moving, nmov, vel, gconst, iso, True) if track else 0.0
@@ -848,6 +847,5 @@ def run_steps(n_steps, dt, step0, pos, vel, state, contacts, supports, gconst, p
         fdiag[F_MB_NET] += _px(moving, nmov, vel, gconst, iso, False) - p_step
         if fed_back:
             relax(drag, step_drag, fb_weight)
-    hold((own_2, own_2i))
-    end_run(par, nbf, counts, clock)
+    end_run((own_2, own_2i), par, nbf, counts, clock)
     return OK, n_steps, -1
